@@ -1,0 +1,1 @@
+"""Sub-commands of the zerog CLI, one module each."""

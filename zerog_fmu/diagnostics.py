@@ -1,0 +1,70 @@
+"""Problems found in user files, printed as ``file:line:col: error: message``.
+
+Pure Python (no CasADi), so the runtime can report system-file problems the same way.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class Location:
+    file: str = "<unknown>"
+    line: int = 0  # 1-based; 0 = unknown
+    col: int = 0  # 1-based
+
+    def __str__(self) -> str:
+        if self.line:
+            return f"{self.file}:{self.line}:{self.col or 1}"
+        return self.file
+
+
+@dataclass(frozen=True)
+class Diagnostic:
+    where: Location
+    message: str
+    severity: str = "error"  # or "warning"
+    fix: str = ""
+
+    def __str__(self) -> str:
+        text = f"{self.where}: {self.severity}: {self.message}"
+        return f"{text}; {self.fix}" if self.fix else text
+
+
+@dataclass
+class Diagnostics:
+    """A collector: checks append to it and go on, so one run reports every problem."""
+
+    items: list[Diagnostic] = field(default_factory=list)
+
+    def error(self, where: Location, message: str, fix: str = "") -> None:
+        self.items.append(Diagnostic(where, message, "error", fix))
+
+    def warning(self, where: Location, message: str, fix: str = "") -> None:
+        self.items.append(Diagnostic(where, message, "warning", fix))
+
+    @property
+    def errors(self) -> list[Diagnostic]:
+        return [d for d in self.items if d.severity == "error"]
+
+    @property
+    def warnings(self) -> list[Diagnostic]:
+        return [d for d in self.items if d.severity == "warning"]
+
+    def extend(self, other: Diagnostics) -> None:
+        self.items.extend(other.items)
+
+    def raise_if_errors(self) -> None:
+        if self.errors:
+            raise DiagramError(self.errors)
+
+
+class DiagramError(Exception):
+    """One or more errors in user files; ``str()`` lists them one per line."""
+
+    def __init__(self, diagnostics: list[Diagnostic] | Diagnostic):
+        if isinstance(diagnostics, Diagnostic):
+            diagnostics = [diagnostics]
+        self.diagnostics = list(diagnostics)
+        super().__init__("\n".join(str(d) for d in self.diagnostics))

@@ -1,0 +1,1 @@
+"""Diagram -> FMU: model description, C generation, compilation and packaging."""

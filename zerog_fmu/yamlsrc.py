@@ -1,0 +1,118 @@
+"""YAML loading that remembers where every key and value stands in the file.
+
+``load(path)`` returns plain data made of ``YMap`` (a dict), ``YList`` (a list) and scalars; each
+map and list knows its own location and those of its keys and items, so a check can report
+``file:line:col`` for any value. Syntax errors and duplicate keys become ``DiagramError``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .diagnostics import Diagnostic, DiagramError, Location
+
+
+class YMap(dict):
+    """A YAML mapping with locations: ``loc`` of the map, ``loc_of(key)`` of a value,
+    ``key_loc(key)`` of a key."""
+
+    loc: Location
+    _key_locs: dict[Any, Location]
+    _value_locs: dict[Any, Location]
+
+    def loc_of(self, key: Any) -> Location:
+        return self._value_locs.get(key, self.loc)
+
+    def key_loc(self, key: Any) -> Location:
+        return self._key_locs.get(key, self.loc)
+
+
+class YList(list):
+    """A YAML sequence with locations: ``loc`` of the list, ``loc_of(i)`` of item i."""
+
+    loc: Location
+    _item_locs: list[Location]
+
+    def loc_of(self, i: int) -> Location:
+        return self._item_locs[i] if 0 <= i < len(self._item_locs) else self.loc
+
+
+def _loc(file: str, mark: Any) -> Location:
+    return Location(file, mark.line + 1, mark.column + 1) if mark is not None else Location(file)
+
+
+def loc_of(container: Any, key: Any, default: Location | None = None) -> Location:
+    """Location of ``container[key]`` when the container came from this loader."""
+    if isinstance(container, (YMap, YList)):
+        return container.loc_of(key)
+    return default or Location()
+
+
+class _Builder:
+    def __init__(self, file: str):
+        self.file = file
+        self.loader = yaml.SafeLoader("")
+
+    def build(self, node: yaml.Node) -> Any:
+        if isinstance(node, yaml.MappingNode):
+            m = YMap()
+            m.loc = _loc(self.file, node.start_mark)
+            m._key_locs, m._value_locs = {}, {}
+            self.loader.flatten_mapping(node)
+            for knode, vnode in node.value:
+                key = self.build(knode)
+                if isinstance(key, (YMap, YList)):
+                    raise DiagramError(Diagnostic(_loc(self.file, knode.start_mark), "a key must be a name"))
+                if key in m:
+                    raise DiagramError(
+                        Diagnostic(
+                            _loc(self.file, knode.start_mark),
+                            f"duplicate key {key!r} (first at line {m.key_loc(key).line})",
+                            fix="remove one of them",
+                        )
+                    )
+                m[key] = self.build(vnode)
+                m._key_locs[key] = _loc(self.file, knode.start_mark)
+                m._value_locs[key] = _loc(self.file, vnode.start_mark)
+            return m
+        if isinstance(node, yaml.SequenceNode):
+            lst = YList(self.build(n) for n in node.value)
+            lst.loc = _loc(self.file, node.start_mark)
+            lst._item_locs = [_loc(self.file, n.start_mark) for n in node.value]
+            return lst
+        return self.loader.construct_object(node, deep=True)
+
+
+def loads(text: str, file: str = "<string>") -> Any:
+    """Parse YAML text into located data. Raises DiagramError with the position of a syntax error."""
+    try:
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.MarkedYAMLError as e:
+        mark = e.problem_mark or e.context_mark
+        msg = f"YAML syntax: {e.problem or e.context}"
+        if e.context and e.problem:
+            msg += f" ({e.context})"
+        raise DiagramError(Diagnostic(_loc(file, mark), msg)) from None
+    except yaml.YAMLError as e:
+        raise DiagramError(Diagnostic(Location(file), f"YAML syntax: {e}")) from None
+    if node is None:
+        return None
+    try:
+        return _Builder(file).build(node)
+    except yaml.constructor.ConstructorError as e:
+        raise DiagramError(Diagnostic(_loc(file, e.problem_mark), f"YAML: {e.problem}")) from None
+
+
+def load(path: str | Path) -> Any:
+    """Read and parse a YAML file; a missing or unreadable file is a DiagramError naming it."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise DiagramError(Diagnostic(Location(str(path)), "file not found")) from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise DiagramError(Diagnostic(Location(str(path)), f"cannot read file: {e}")) from None
+    return loads(text, str(path))
