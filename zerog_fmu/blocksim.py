@@ -77,9 +77,16 @@ def simulate_block(
     vxn = ca.vertcat(*[xn[n] for n in order_x]) if order_x else ca.SX(0, 1)
     f = ca.Function("blockstep", [vx, vu, vp, k], [vy, vxn])
 
-    pnum = np.concatenate([np.asarray(pvals[n], float).reshape(-1, order="F") for n in order_p]) if order_p else []
+    pnum = (
+        np.concatenate([np.asarray(pvals[n], float).reshape(-1, order="F") for n in order_p])
+        if order_p
+        else []
+    )
     x0 = []
-    p_num_signals = Signals({n: (pvals[n] if isinstance(pvals[n], str) else np.asarray(pvals[n], float)) for n in pvals}, "parameter")
+    p_num_signals = Signals(
+        {n: (pvals[n] if isinstance(pvals[n], str) else np.asarray(pvals[n], float)) for n in pvals},
+        "parameter",
+    )
     init = block.initial_state(p_num_signals)
     for n in order_x:
         x0.append(np.broadcast_to(np.asarray(init[n], float).reshape(-1), (block.state_width[n],)))

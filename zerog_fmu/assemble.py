@@ -1,0 +1,307 @@
+"""Assembly: the flat block graph becomes one CasADi step function (a ``Model``).
+
+Every block's equations are built once with placeholder symbols for its inputs. Output ports are
+then resolved in signal order, port by port (a port waits only for the inputs it feeds through,
+so a block whose other output closes a loop causes no false algebraic loop), by substituting the
+placeholders with their drivers' expressions. Next states come last, when every input is known.
+A cycle among feed-through ports is an algebraic loop, reported as the cycle of ports.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from zerog_fmu.blocks.core import Context, Signals, to_column
+from zerog_fmu.blocksim import block_equations, symbols
+
+from .diagnostics import Diagnostics, DiagramError
+from .flatten import FlatGraph, Ref, flatten, source_digest
+from .model import Model, Variable
+
+Node = tuple[int, str]  # (flat block index, output port)
+
+
+def _port_graph(g: FlatGraph) -> dict[Node, list[Node]]:
+    """Edges driver port -> driven output port, through the driven block's feed-through."""
+    edges: dict[Node, list[Node]] = {}
+    for bi, fb in enumerate(g.blocks):
+        for op in fb.block.out_width:
+            edges.setdefault((bi, op), [])
+    for (bi, ip), refs in g.drivers.items():
+        blk = g.blocks[bi].block
+        driven = [op for op in blk.out_width if ip in blk.feeds_through(op)]
+        for ref in {(r[1], r[2]) for r in refs if r is not None and r[0] == "b"}:
+            for op in driven:
+                edges.setdefault(ref, []).append((bi, op))
+    return edges
+
+
+def signal_order(g: FlatGraph, diag: Diagnostics) -> list[Node] | None:
+    """Output ports in an order where every port comes after the ports it depends on (Kahn), or
+    None with the algebraic loop reported."""
+    edges = _port_graph(g)
+    indeg = {n: 0 for n in edges}
+    for outs in edges.values():
+        for m in outs:
+            indeg[m] += 1
+    ready = sorted((n for n, d in indeg.items() if d == 0), key=lambda n: (n[0], n[1]))
+    order: list[Node] = []
+    while ready:
+        n = ready.pop()
+        order.append(n)
+        for m in edges[n]:
+            indeg[m] -= 1
+            if indeg[m] == 0:
+                ready.append(m)
+    if len(order) == len(edges):
+        return order
+    cycle = _find_cycle(edges, {n for n, d in indeg.items() if d > 0})
+    names = [f"{g.blocks[b].path}.{p}" for b, p in cycle]
+    first = g.blocks[cycle[0][0]]
+    diag.error(
+        first.loc,
+        f"algebraic loop: {' -> '.join(names + [names[0]])}",
+        "break it with a block without direct feed-through (e.g. UnitDelay) in the loop",
+    )
+    return None
+
+
+def _find_cycle(edges: dict[Node, list[Node]], nodes: set[Node]) -> list[Node]:
+    start = min(nodes)
+    path, index = [start], {start: 0}
+    while True:
+        nxt = next(m for m in edges[path[-1]] if m in nodes)
+        if nxt in index:
+            return path[index[nxt] :]
+        index[nxt] = len(path)
+        path.append(nxt)
+
+
+def _variable_shape(width: int) -> tuple[int, ...]:
+    return () if width == 1 else (width,)
+
+
+def assemble(g: FlatGraph, diag: Diagnostics) -> Model | None:
+    """Build the Model of a flat graph; None (with errors in ``diag``) on failure."""
+    order = signal_order(g, diag)
+    if order is None:
+        return None
+    k = ca.SX.sym("k")
+    ctx = Context(h=g.step, k=k, t=k * g.step, method=g.method, substeps=g.substeps)
+    top = g.top
+
+    u_sym = {name: ca.SX.sym(name, spec.width) for name, spec in top.inputs.items()}
+    x_sym: list[dict[str, ca.SX]] = []
+    placeholders: list[dict[str, ca.SX]] = []
+    y_raw: list[dict[str, ca.SX]] = []
+    xn_raw: list[dict[str, ca.SX]] = []
+    for fb in g.blocks:
+        xs = symbols(f"{fb.path}.", fb.block.state_width)
+        us = symbols(f"{fb.path}<-", fb.block.in_width)
+        try:
+            y, xn = block_equations(fb.block, ctx, xs, us, fb.pvals)
+        except Exception as e:  # a block's equations failing on its configuration
+            diag.error(fb.loc, f"block {fb.path!r} ({type(fb.block).__name__}): {type(e).__name__}: {e}")
+            return None
+        x_sym.append(xs)
+        placeholders.append(us)
+        y_raw.append(y)
+        xn_raw.append(xn)
+
+    resolved: dict[Node, ca.SX] = {}
+
+    def element(ref: Ref | None) -> ca.SX:
+        if ref is None:
+            return ca.SX(0)
+        if ref[0] == "b":
+            return resolved[(ref[1], ref[2])][ref[3]]
+        return u_sym[ref[2]][ref[3]]
+
+    def driver(bi: int, ip: str) -> ca.SX:
+        refs = g.drivers.get((bi, ip), [None] * g.blocks[bi].block.in_width[ip])
+        return ca.vertcat(*[element(r) for r in refs])
+
+    for bi, op in order:
+        blk = g.blocks[bi].block
+        expr = y_raw[bi][op]
+        ft = blk.feeds_through(op)
+        if ft:
+            expr = ca.substitute([expr], [placeholders[bi][ip] for ip in ft], [driver(bi, ip) for ip in ft])[
+                0
+            ]
+        for ip, ph in placeholders[bi].items():
+            if ip not in ft and ca.depends_on(expr, ph):
+                diag.error(
+                    g.blocks[bi].loc,
+                    f"block {g.blocks[bi].path!r} ({type(blk).__name__}): output {op!r} depends on input {ip!r} "
+                    "at the same step, but the block declares no feed-through for it",
+                    "declare Port(..., feedthrough=True) in the block class",
+                )
+                return None
+        resolved[(bi, op)] = expr
+
+    all_ph = [ph for phs in placeholders for ph in phs.values()]
+    all_drv = [driver(bi, ip) for bi, phs in enumerate(placeholders) for ip in phs]
+    xn_list = [xn_raw[bi][s] for bi, fb in enumerate(g.blocks) for s in fb.block.state_width]
+    if xn_list and all_ph:
+        xn_list = ca.substitute(xn_list, all_ph, all_drv)
+
+    def vec(items: list[Any]) -> ca.SX:
+        return ca.vertcat(*items) if items else ca.SX(0, 1)
+
+    x_vec = vec([x_sym[bi][s] for bi, fb in enumerate(g.blocks) for s in fb.block.state_width])
+    u_vec = vec([u_sym[n] for n in top.inputs])
+    exposed = [ep for ep in g.params.values() if not ep.baked_by]
+    p_vec = vec([ep.symbol for ep in exposed])
+    y_list = [ca.vertcat(*[element(r) for r in refs]) for refs in g.outputs.values()]
+    y_vec = vec(y_list)
+    xn_vec = vec(list(xn_list))
+
+    # Baked parameters (structural uses) are constants from here on.
+    baked = [ep for ep in g.params.values() if ep.baked_by]
+    if baked:
+        syms = [ep.symbol for ep in baked]
+        vals = [ca.DM(np.asarray(ep.value, float).reshape(-1)) for ep in baked]
+        y_vec, xn_vec = ca.substitute([y_vec, xn_vec], syms, vals)
+
+    x0_items = []
+    for fb in g.blocks:
+        if not fb.block.state_width:
+            continue
+        init = fb.block.initial_state(Signals(fb.pvals, "parameter"))
+        for s, w in fb.block.state_width.items():
+            x0_items.append(to_column(init[s], w, f"initial value of state {fb.path}.{s}"))
+    x0_vec = vec(x0_items)
+    if baked:
+        x0_vec = ca.substitute(
+            [x0_vec],
+            [ep.symbol for ep in baked],
+            [ca.DM(np.asarray(ep.value, float).reshape(-1)) for ep in baked],
+        )[0]
+
+    allowed = {str(s) for s in ca.symvar(ca.vertcat(x_vec, u_vec, p_vec, k))}
+    free = [s for s in ca.symvar(ca.vertcat(y_vec, xn_vec, x0_vec)) if str(s) not in allowed]
+    if free:
+        diag.error(
+            top.loc, f"internal: unresolved symbols {[str(s) for s in free[:5]]} in the assembled model"
+        )
+        return None
+
+    name = top.name
+    initial = ca.Function(f"{name}_initial", [p_vec], [x0_vec], ["p"], ["x0"])
+    output = ca.Function(f"{name}_output", [x_vec, u_vec, p_vec, k], [y_vec], ["x", "u", "p", "k"], ["y"])
+    update = ca.Function(
+        f"{name}_update", [x_vec, u_vec, p_vec, k], [xn_vec], ["x", "u", "p", "k"], ["x_next"]
+    )
+
+    inputs, off = [], 0
+    for n, spec in top.inputs.items():
+        start = np.broadcast_to(np.asarray(spec.start, float), (spec.width,)).copy()
+        inputs.append(
+            Variable(
+                n,
+                "input",
+                _variable_shape(spec.width),
+                off,
+                start.reshape(_variable_shape(spec.width)),
+                "continuous",
+                spec.unit,
+                spec.description,
+            )
+        )
+        off += spec.width
+    outputs, off = [], 0
+    for n, spec in top.outputs.items():
+        outputs.append(
+            Variable(
+                n,
+                "output",
+                _variable_shape(spec.width),
+                off,
+                np.zeros(_variable_shape(spec.width)),
+                "continuous",
+                spec.unit,
+                spec.description,
+            )
+        )
+        off += spec.width
+    parameters, off = [], 0
+    for ep in exposed:
+        parameters.append(
+            Variable(
+                ep.name,
+                "parameter",
+                ep.shape,
+                off,
+                np.asarray(ep.value, float),
+                "tunable" if ep.tunable else "fixed",
+                ep.unit,
+                ep.description,
+                ep.min,
+                ep.max,
+                ep.group,
+            )
+        )
+        off += ep.size
+
+    deps: dict[str, list[str]] = {}
+    for var, expr in zip(outputs, y_list):
+        if baked:
+            expr = ca.substitute(
+                [expr],
+                [ep.symbol for ep in baked],
+                [ca.DM(np.asarray(ep.value, float).reshape(-1)) for ep in baked],
+            )[0]
+        deps[var.name] = [n for n in top.inputs if ca.depends_on(expr, u_sym[n])]
+
+    state_names = []
+    for fb in g.blocks:
+        for s, w in fb.block.state_width.items():
+            state_names += [f"{fb.path}.{s}"] if w == 1 else [f"{fb.path}.{s}[{i}]" for i in range(w)]
+
+    return Model(
+        name=name,
+        description=top.description,
+        step=g.step,
+        inputs=inputs,
+        outputs=outputs,
+        parameters=parameters,
+        state_names=state_names,
+        initial=initial,
+        output=output,
+        update=update,
+        dependencies=deps,
+        source_digest=source_digest(g),
+        source_files=sorted(set(g.files)),
+    )
+
+
+def check_diagram(
+    path: str | Path, overrides: dict[str, Any] | None = None, step: float | None = None
+) -> tuple[Diagnostics, Model | None]:
+    """All problems of a diagram (errors and warnings), and its Model when there are no errors.
+    ``overrides`` sets parameter values (``--set``), ``step`` replaces the diagram's step."""
+    diag = Diagnostics()
+    try:
+        g = flatten(path, diag, overrides, step)
+    except DiagramError as e:
+        diag.items.extend(e.diagnostics)
+        return diag, None
+    if g is None or diag.errors:
+        return diag, None
+    model = assemble(g, diag)
+    return diag, (model if not diag.errors else None)
+
+
+def compile_diagram(
+    path: str | Path, overrides: dict[str, Any] | None = None, step: float | None = None
+) -> Model:
+    """Diagram file -> Model. Raises DiagramError listing every error."""
+    diag, model = check_diagram(path, overrides, step)
+    diag.raise_if_errors()
+    assert model is not None
+    return model

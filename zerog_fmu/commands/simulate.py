@@ -1,0 +1,66 @@
+"""Run the Python reference simulation of a diagram at its fixed step and write every output.
+
+The output file's extension picks the format: .csv (a time column, then one column per output
+element, named like the FMU's variables) or .mat (MATLAB: ``time`` and one matrix per output).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from zerog_fmu.diagnostics import DiagramError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("diagram", help="diagram YAML file")
+    parser.add_argument("--stop-time", type=float, required=True, metavar="T", help="end time [s]")
+    parser.add_argument("--step", type=float, metavar="H", help="override the diagram's fixed step [s]")
+    parser.add_argument(
+        "--input", metavar="CSV", help="inputs: a 'time' column and one column per input element"
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="set a parameter (expression allowed, e.g. K1=2*pi or f0=[0,0,1]); repeatable",
+    )
+    parser.add_argument("--blocks", action="append", default=[], metavar="DIR", help="folder of user blocks")
+    parser.add_argument("-o", "--output", required=True, metavar="OUT", help="output file, .csv or .mat")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+
+
+def parse_assignments(items: list[str]) -> dict[str, str]:
+    """``["a=1", "b=[1,2]"]`` -> {"a": "1", "b": "[1,2]"}; raises ValueError naming a bad item."""
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip() or not value.strip():
+            raise ValueError(f"cannot read {item!r}; write NAME=VALUE")
+        out[name.strip()] = value.strip()
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    from zerog_fmu.assemble import compile_diagram
+    from zerog_fmu.blocks import registry
+    from zerog_fmu.simulate import InputTable, SimulationError, simulate_model
+
+    try:
+        for folder in args.blocks:
+            registry.load_folder(folder)
+        overrides = parse_assignments(args.set)
+        model = compile_diagram(args.diagram, overrides, step=args.step)
+        inputs = InputTable(args.input) if args.input else None
+        result = simulate_model(model, args.stop_time, inputs=inputs, progress=not args.quiet)
+        path = result.write(args.output)
+    except DiagramError as e:
+        print(e, file=sys.stderr)
+        return 1
+    except (SimulationError, ValueError, FileNotFoundError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    if not args.quiet:
+        print(f"{path}: {len(result.time)} samples of {len(model.outputs)} output(s), h = {model.step:g} s")
+    return 0

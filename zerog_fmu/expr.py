@@ -1,0 +1,298 @@
+"""Safe evaluation of the small expression language used in diagrams.
+
+Parameter values (``2*pi``, ``[0, 0, 9.81]``, ``K1 * 0.5``) and the Expression block's formulas are
+Python expressions restricted to numbers, names from an environment, lists (vectors and matrices),
+arithmetic, comparisons (giving 1.0 or 0.0), ``a if c else b``, indexing and slicing (0-based), and
+the functions in FUNCTIONS. Operands may be numbers, numpy arrays or CasADi symbols: an expression
+over a tunable parameter stays symbolic, so a change of that parameter reaches everything derived
+from it. Nothing else of Python is reachable (no attributes, no imports, no lambdas).
+"""
+
+from __future__ import annotations
+
+import ast
+import math
+import operator
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+try:  # the runtime may evaluate numeric expressions without CasADi installed
+    import casadi as ca
+except ImportError:  # pragma: no cover - exercised only on a runtime-only install
+    ca = None
+
+
+class ExprError(ValueError):
+    """An expression could not be parsed or evaluated; ``col`` is 0-based within the text."""
+
+    def __init__(self, message: str, col: int = 0):
+        super().__init__(message)
+        self.message = message
+        self.col = col
+
+
+def _is_sym(v: Any) -> bool:
+    return ca is not None and isinstance(v, (ca.SX, ca.MX, ca.DM))
+
+
+def _pick(np_fn: Any, ca_name: str) -> Any:
+    def f(*args: Any) -> Any:
+        if any(_is_sym(a) for a in args):
+            return getattr(ca, ca_name)(*args)
+        return np_fn(*[np.asarray(a, float) for a in args])
+
+    f.__name__ = ca_name
+    return f
+
+
+def _if_else(c: Any, a: Any, b: Any) -> Any:
+    if any(_is_sym(v) for v in (c, a, b)):
+        return ca.if_else(c, a, b)
+    return np.where(np.asarray(c, float) != 0, a, b)
+
+
+def _vector(items: list[Any]) -> Any:
+    if any(_is_sym(v) for v in items):
+        if all(_is_sym(v) and v.shape[0] == 1 and v.shape[1] > 1 for v in items):
+            return ca.vertcat(*items)
+        rows = [v if _is_sym(v) else ca.DM(np.asarray(v, float)) for v in items]
+        if all(r.shape == (1, 1) for r in rows):
+            return ca.vertcat(*rows)
+        return ca.vertcat(*[ca.reshape(r, 1, r.numel()) for r in rows])
+    try:
+        return np.array([np.asarray(v, float) for v in items], dtype=float)
+    except ValueError as e:
+        raise ExprError(f"ragged list: rows of a matrix must have equal lengths ({e})") from None
+
+
+def _norm(v: Any) -> Any:
+    return ca.norm_2(v) if _is_sym(v) else float(np.linalg.norm(np.asarray(v, float)))
+
+
+def _cross(a: Any, b: Any) -> Any:
+    return ca.cross(a, b) if _is_sym(a) or _is_sym(b) else np.cross(a, b)
+
+
+def _dot(a: Any, b: Any) -> Any:
+    return ca.dot(a, b) if _is_sym(a) or _is_sym(b) else float(np.dot(a, b))
+
+
+def _transpose(a: Any) -> Any:
+    return a.T if _is_sym(a) else np.asarray(a, float).T
+
+
+def _diag(a: Any) -> Any:
+    return ca.diag(a) if _is_sym(a) else np.diag(np.asarray(a, float))
+
+
+def _zeros(*shape: Any) -> np.ndarray:
+    return np.zeros(tuple(int(s) for s in shape))
+
+
+def _ones(*shape: Any) -> np.ndarray:
+    return np.ones(tuple(int(s) for s in shape))
+
+
+def _eye(n: Any) -> np.ndarray:
+    return np.eye(int(n))
+
+
+def _deg(x: Any) -> Any:
+    return x * (math.pi / 180.0)
+
+
+FUNCTIONS: dict[str, Any] = {
+    "sin": _pick(np.sin, "sin"),
+    "cos": _pick(np.cos, "cos"),
+    "tan": _pick(np.tan, "tan"),
+    "asin": _pick(np.arcsin, "asin"),
+    "acos": _pick(np.arccos, "acos"),
+    "atan": _pick(np.arctan, "atan"),
+    "atan2": _pick(np.arctan2, "atan2"),
+    "sinh": _pick(np.sinh, "sinh"),
+    "cosh": _pick(np.cosh, "cosh"),
+    "tanh": _pick(np.tanh, "tanh"),
+    "exp": _pick(np.exp, "exp"),
+    "log": _pick(np.log, "log"),
+    "sqrt": _pick(np.sqrt, "sqrt"),
+    "abs": _pick(np.abs, "fabs"),
+    "sign": _pick(np.sign, "sign"),
+    "floor": _pick(np.floor, "floor"),
+    "ceil": _pick(np.ceil, "ceil"),
+    "min": _pick(np.minimum, "fmin"),
+    "max": _pick(np.maximum, "fmax"),
+    "fmod": _pick(np.fmod, "fmod"),
+    "if_else": _if_else,
+    "norm": _norm,
+    "cross": _cross,
+    "dot": _dot,
+    "transpose": _transpose,
+    "diag": _diag,
+    "zeros": _zeros,
+    "ones": _ones,
+    "eye": _eye,
+    "deg": _deg,
+}
+
+CONSTANTS: dict[str, float] = {"pi": math.pi, "e": math.e, "inf": math.inf}
+
+_BINOPS: dict[type, Any] = {
+    ast.Add: operator.add,
+    ast.Sub: operator.sub,
+    ast.Mult: operator.mul,
+    ast.Div: operator.truediv,
+    ast.Pow: operator.pow,
+    ast.MatMult: None,  # handled below
+}
+_CMPOPS: dict[type, Any] = {
+    ast.Lt: operator.lt,
+    ast.LtE: operator.le,
+    ast.Gt: operator.gt,
+    ast.GtE: operator.ge,
+    ast.Eq: operator.eq,
+    ast.NotEq: operator.ne,
+}
+
+
+def names_in(source: str) -> set[str]:
+    """The free names an expression refers to (excluding functions and constants)."""
+    tree = _parse(source)
+    found = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Name) and node.id not in FUNCTIONS and node.id not in CONSTANTS:
+            found.add(node.id)
+    return found
+
+
+def _parse(source: str) -> ast.Expression:
+    try:
+        return ast.parse(source.strip(), mode="eval")
+    except SyntaxError as e:
+        raise ExprError(f"cannot parse expression {source!r}: {e.msg}", max(0, (e.offset or 1) - 1)) from None
+
+
+def evaluate(source: str | float | int | list, env: Mapping[str, Any] | None = None) -> Any:
+    """Evaluate ``source`` (an expression string, a number, or a list of either) over ``env``.
+
+    Returns a float, a numpy array, or a CasADi expression when a symbol took part."""
+    env = env or {}
+    if isinstance(source, bool):
+        return float(source)
+    if isinstance(source, (int, float)):
+        return float(source)
+    if isinstance(source, list):
+        return _vector([evaluate(s, env) for s in source])
+    if not isinstance(source, str):
+        raise ExprError(f"expected a number, a list or an expression, got {type(source).__name__}")
+    return _Evaluator(env, source).visit(_parse(source).body)
+
+
+class _Evaluator:
+    def __init__(self, env: Mapping[str, Any], source: str):
+        self.env = env
+        self.source = source
+
+    def fail(self, node: ast.AST, message: str) -> ExprError:
+        return ExprError(message, getattr(node, "col_offset", 0))
+
+    def visit(self, node: ast.AST) -> Any:
+        try:
+            return self._visit(node)
+        except ExprError:
+            raise
+        except (TypeError, ValueError, ZeroDivisionError, IndexError, RuntimeError, NotImplementedError) as e:
+            raise self.fail(node, f"cannot evaluate {ast.unparse(node)!r}: {e}") from None
+
+    def _visit(self, node: ast.AST) -> Any:
+        if isinstance(node, ast.Constant):
+            if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
+                raise self.fail(node, f"only numbers are allowed here, not {node.value!r}")
+            return float(node.value)
+        if isinstance(node, ast.Name):
+            if node.id in self.env:
+                return self.env[node.id]
+            if node.id in CONSTANTS:
+                return CONSTANTS[node.id]
+            if node.id in FUNCTIONS:
+                raise self.fail(node, f"{node.id} is a function; call it as {node.id}(...)")
+            raise self.fail(node, f"unknown name {node.id!r}")
+        if isinstance(node, ast.List | ast.Tuple):
+            return _vector([self.visit(e) for e in node.elts])
+        if isinstance(node, ast.UnaryOp):
+            v = self.visit(node.operand)
+            if isinstance(node.op, ast.USub):
+                return -v
+            if isinstance(node.op, ast.UAdd):
+                return v
+            if isinstance(node.op, ast.Not):
+                return _if_else(v, 0.0, 1.0)
+            raise self.fail(node, "unsupported unary operator")
+        if isinstance(node, ast.BinOp):
+            a, b = self.visit(node.left), self.visit(node.right)
+            if isinstance(node.op, ast.MatMult):
+                return ca.mtimes(a, b) if (_is_sym(a) or _is_sym(b)) else np.asarray(a) @ np.asarray(b)
+            op = _BINOPS.get(type(node.op))
+            if op is None:
+                raise self.fail(node, f"operator {type(node.op).__name__} is not allowed")
+            if isinstance(node.op, ast.Div) and not _is_sym(b) and np.any(np.asarray(b) == 0):
+                raise self.fail(node, f"division by zero in {ast.unparse(node)!r}")
+            return op(a, b)
+        if isinstance(node, ast.Compare):
+            left = self.visit(node.left)
+            result: Any = 1.0
+            for opnode, right_node in zip(node.ops, node.comparators):
+                right = self.visit(right_node)
+                op = _CMPOPS.get(type(opnode))
+                if op is None:
+                    raise self.fail(node, "unsupported comparison")
+                c = op(left, right)
+                c = c if _is_sym(c) else np.asarray(c, float)
+                result = c if isinstance(result, float) and result == 1.0 else result * c
+                left = right
+            return result if _is_sym(result) else (float(result) if np.ndim(result) == 0 else result)
+        if isinstance(node, ast.BoolOp):
+            vals = [self.visit(v) for v in node.values]
+            out = vals[0]
+            for v in vals[1:]:
+                if isinstance(node.op, ast.And):
+                    out = _if_else(out, _if_else(v, 1.0, 0.0), 0.0)
+                else:
+                    out = _if_else(out, 1.0, _if_else(v, 1.0, 0.0))
+            return out
+        if isinstance(node, ast.IfExp):
+            return _if_else(self.visit(node.test), self.visit(node.body), self.visit(node.orelse))
+        if isinstance(node, ast.Call):
+            if not isinstance(node.func, ast.Name) or node.func.id not in FUNCTIONS:
+                name = ast.unparse(node.func)
+                raise self.fail(node, f"unknown function {name!r}; known: {', '.join(sorted(FUNCTIONS))}")
+            if node.keywords:
+                raise self.fail(node, "keyword arguments are not allowed")
+            return FUNCTIONS[node.func.id](*[self.visit(a) for a in node.args])
+        if isinstance(node, ast.Subscript):
+            base = self.visit(node.value)
+            index = self._index(node.slice)
+            if _is_sym(base):
+                if isinstance(index, tuple):
+                    return base[index[0], index[1]]
+                return base[index]
+            return np.asarray(base)[index]
+        raise self.fail(node, f"{type(node).__name__} is not allowed in an expression")
+
+    def _index(self, node: ast.AST) -> Any:
+        if isinstance(node, ast.Slice):
+            parts = [None if p is None else self._int(p) for p in (node.lower, node.upper, node.step)]
+            return slice(*parts)
+        if isinstance(node, ast.Tuple):
+            return tuple(self._index(e) for e in node.elts)
+        return self._int(node)
+
+    def _int(self, node: ast.AST) -> int:
+        v = self.visit(node)
+        if _is_sym(v):
+            raise self.fail(node, "an index must be a number known when the diagram is compiled")
+        f = float(np.asarray(v))
+        if f != int(f):
+            raise self.fail(node, f"index {f:g} is not a whole number")
+        return int(f)

@@ -1,0 +1,820 @@
+"""Flattening: a diagram and its subsystems become one graph of primitive blocks.
+
+Each primitive block instance gets its hierarchical path (``joints.elbow.velocity_loop``). Signals
+are tracked element by element as references:
+
+    ("b", i, port, e)      element e of output ``port`` of flat block i
+    ("in", path, port, e)  element e of input ``port`` of the diagram instance at ``path``
+                           ("" is the top level, whose inputs are the model's inputs)
+    ("out", path, port, e) element e of output ``port`` of the diagram instance at ``path``
+
+Connections at every level fill two maps (a subsystem's input element -> its driver in the parent,
+a subsystem's output element -> its source inside); ``resolve`` follows them down to primitive
+outputs or top-level inputs.
+
+Parameters: a diagram parameter whose value does not depend on another parameter is *exposed*
+(a model parameter, named by its instance path, e.g. ``joints.elbow.K1``); one whose value is an
+expression of other parameters is *derived* and follows them. Block parameter values are
+expressions over the diagram's parameters; structural block parameters are evaluated at compile
+time, and an exposed parameter they depend on is baked (not exposed), which is an error when the
+parameter is declared tunable.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from zerog_fmu.blocks import registry
+from zerog_fmu.blocks.core import Block, BlockError, Param, check_value
+
+from . import yamlsrc
+from .diagnostics import Diagnostics, DiagramError, Location
+from .diagram import BlockSpec, Diagram, Endpoint, PortSpec, closest, parse
+from .expr import ExprError, evaluate, names_in
+
+Ref = tuple[Any, ...]
+
+
+@dataclass
+class ExposedParam:
+    name: str
+    size: int
+    shape: tuple[int, ...]
+    symbol: ca.SX  # flat (size x 1)
+    value: np.ndarray  # default, numeric, shaped
+    loc: Location
+    unit: str = ""
+    description: str = ""
+    tunable: bool = False
+    min: np.ndarray | None = None
+    max: np.ndarray | None = None
+    group: str = ""
+    baked_by: list[str] = field(default_factory=list)  # structural uses (block.param)
+
+    @property
+    def shaped(self) -> Any:
+        """The symbol shaped like the value (matrices row-major)."""
+        if len(self.shape) == 2:
+            return ca.reshape(self.symbol, self.shape[1], self.shape[0]).T
+        return self.symbol
+
+
+@dataclass
+class FlatBlock:
+    path: str
+    block: Block
+    loc: Location
+    pvals: dict[str, Any]  # for the equations: numbers/arrays, strings, or SX expressions
+
+
+@dataclass
+class Level:
+    """A diagram instance: its path, its spec, its port widths."""
+
+    path: str
+    diagram: Diagram
+    inputs: dict[str, PortSpec]
+    outputs: dict[str, PortSpec]
+
+
+@dataclass
+class FlatGraph:
+    top: Diagram
+    blocks: list[FlatBlock]
+    params: dict[str, ExposedParam]
+    drivers: dict[tuple[int, str], list[Ref | None]]
+    outputs: dict[str, list[Ref | None]]  # top-level output -> resolved refs
+    files: list[str]
+    step: float
+    method: str
+    substeps: int
+
+    def block_index(self, path: str) -> int:
+        for i, b in enumerate(self.blocks):
+            if b.path == path:
+                return i
+        raise KeyError(path)
+
+
+def _join(path: str, name: str) -> str:
+    return f"{path}.{name}" if path else name
+
+
+def _sym_deps(value: Any) -> list[str]:
+    if isinstance(value, (ca.SX, ca.MX)) and value.numel() > 0 and not value.is_constant():
+        return sorted({str(s) for s in ca.symvar(value)})
+    return []
+
+
+def _numeric(value: Any) -> Any:
+    if isinstance(value, (ca.SX, ca.DM)):
+        return np.asarray(ca.DM(ca.evalf(value)) if isinstance(value, ca.SX) else value, float).squeeze()
+    return value
+
+
+def _shape_of(value: Any) -> tuple[int, ...]:
+    arr = np.asarray(value, float)
+    return tuple(arr.shape)
+
+
+class Flattener:
+    def __init__(self, diag: Diagnostics, overrides: dict[str, Any] | None = None):
+        self.diag = diag
+        self.overrides = dict(overrides or {})
+        self.blocks: list[FlatBlock] = []
+        self.params: dict[str, ExposedParam] = {}
+        self.drivers: dict[tuple[int, str], list[Ref | None]] = {}
+        self.driver_locs: dict[tuple[Any, ...], Location] = {}
+        self.alias: dict[Ref, Ref] = {}
+        self.outmap: dict[Ref, Ref] = {}
+        self.levels: dict[str, Level] = {}
+        self.files: list[str] = []
+        self.loaded_block_paths: set[Path] = set()
+
+    # --- files ----------------------------------------------------------------------------
+    def load(self, path: Path, where: Location | None) -> Diagram | None:
+        try:
+            data = yamlsrc.load(path)
+        except DiagramError as e:
+            if where is not None and e.diagnostics and e.diagnostics[0].message == "file not found":
+                self.diag.error(where, f"subsystem file {str(path)!r} not found", "check the diagram: path")
+            else:
+                self.diag.items.extend(e.diagnostics)
+            return None
+        self.files.append(str(path))
+        d = parse(data, str(path), self.diag)
+        if d is not None:
+            for folder in d.block_paths:
+                self._load_blocks(folder, d)
+        return d
+
+    def _load_blocks(self, folder: Path, d: Diagram) -> None:
+        if folder in self.loaded_block_paths:
+            return
+        self.loaded_block_paths.add(folder)
+        try:
+            registry.load_folder(folder)
+        except FileNotFoundError as e:
+            self.diag.error(d.loc, str(e), "fix block_paths")
+        except Exception as e:  # a user's block file failing to import
+            self.diag.error(d.loc, f"cannot import user blocks from {str(folder)!r}: {type(e).__name__}: {e}")
+        for f in sorted(folder.glob("*.py")):
+            self.files.append(str(f))
+
+    # --- parameters ---------------------------------------------------------------------------
+    def level_params(
+        self, d: Diagram, path: str, given: dict[str, tuple[Any, Any, Location]]
+    ) -> tuple[dict[str, Any], dict[str, Any]]:
+        """(numeric env, symbolic env) of a diagram instance's parameters. ``given`` holds the
+        parent's overrides already evaluated: name -> (numeric, symbolic, location)."""
+        num: dict[str, Any] = {}
+        sym: dict[str, Any] = {}
+        order = self._param_order(d)
+        for pname in order:
+            spec = d.parameters[pname]
+            full = _join(path, pname)
+            if pname in given and full not in self.overrides:
+                nval, sval, loc = given[pname]
+            else:
+                raw = self.overrides.pop(full, spec.value)
+                loc = spec.loc
+                try:
+                    nval = np.asarray(evaluate(raw, num), float)
+                    sval = evaluate(raw, sym)
+                except ExprError as e:
+                    self.diag.error(loc, f"parameter {pname!r}: {e.message}")
+                    continue
+            nval = np.asarray(_numeric(nval), float)
+            bounds = self._bounds(spec, num, pname)
+            if bounds is None:
+                continue
+            lo, hi = bounds
+            msg = self._bound_violation(full, nval, lo, hi)
+            if msg:
+                self.diag.error(loc, msg)
+            if not np.all(np.isfinite(nval)):
+                self.diag.error(loc, f"parameter {full!r} must be finite, got {nval!r}")
+                continue
+            if nval.ndim > 2:
+                self.diag.error(loc, f"parameter {full!r} has {nval.ndim} dimensions; at most 2 are allowed")
+                continue
+            num[pname] = nval
+            if _sym_deps(sval):
+                sym[pname] = sval  # derived: follows the parameters it is made of
+                continue
+            shape = tuple(int(s) for s in nval.shape)
+            size = int(nval.size)
+            ep = ExposedParam(
+                full,
+                size,
+                shape,
+                ca.SX.sym(full, size),
+                nval,
+                loc,
+                unit=spec.unit,
+                description=spec.description,
+                tunable=spec.tunable,
+                min=None if lo is None else np.array(np.broadcast_to(lo, shape), dtype=float),
+                max=None if hi is None else np.array(np.broadcast_to(hi, shape), dtype=float),
+                group=path,
+            )
+            self.params[full] = ep
+            sym[pname] = ep.shaped
+        return num, sym
+
+    def _param_order(self, d: Diagram) -> list[str]:
+        deps: dict[str, set[str]] = {}
+        for pname, spec in d.parameters.items():
+            try:
+                refs = set()
+                for item in spec.value if isinstance(spec.value, list) else [spec.value]:
+                    for sub in item if isinstance(item, list) else [item]:
+                        if isinstance(sub, str):
+                            refs |= names_in(sub)
+                deps[pname] = {r for r in refs if r in d.parameters}
+            except ExprError as e:
+                self.diag.error(spec.loc, f"parameter {pname!r}: {e.message}")
+                deps[pname] = set()
+        order: list[str] = []
+        state: dict[str, int] = {}
+
+        def visit(n: str, chain: list[str]) -> None:
+            if state.get(n) == 2:
+                return
+            if state.get(n) == 1:
+                cyc = chain[chain.index(n) :] + [n]
+                self.diag.error(
+                    d.parameters[n].loc, f"parameters depend on each other in a circle: {' -> '.join(cyc)}"
+                )
+                return
+            state[n] = 1
+            for m in sorted(deps.get(n, ())):
+                visit(m, chain + [n])
+            state[n] = 2
+            order.append(n)
+
+        for n in d.parameters:
+            visit(n, [])
+        return [n for n in order if n in deps]
+
+    def _bounds(self, spec: Any, env: dict[str, Any], pname: str) -> tuple[Any, Any] | None:
+        out = []
+        for b in (spec.min, spec.max):
+            if b is None:
+                out.append(None)
+                continue
+            try:
+                out.append(np.asarray(_numeric(evaluate(b, env)), float))
+            except ExprError as e:
+                self.diag.error(spec.loc, f"bound of parameter {pname!r}: {e.message}")
+                return None
+        return out[0], out[1]
+
+    @staticmethod
+    def _bound_violation(name: str, val: np.ndarray, lo: Any, hi: Any) -> str:
+        try:
+            if lo is not None and np.any(val < lo):
+                return f"parameter {name!r} = {_fmt(val)} is below its minimum {_fmt(lo)}"
+            if hi is not None and np.any(val > hi):
+                return f"parameter {name!r} = {_fmt(val)} is above its maximum {_fmt(hi)}"
+        except ValueError:
+            return f"parameter {name!r}: its bounds do not fit its shape {val.shape}"
+        return ""
+
+    # --- instances ------------------------------------------------------------------------------
+    def instantiate(
+        self, d: Diagram, path: str, given: dict[str, tuple[Any, Any, Location]], stack: list[str]
+    ) -> None:
+        for pname in given:
+            if pname not in d.parameters:
+                _, _, loc = given[pname]
+                hint = closest(pname, d.parameters)
+                self.diag.error(loc, f"diagram {d.name!r} has no parameter {pname!r}", hint)
+        num, sym = self.level_params(d, path, {k: v for k, v in given.items() if k in d.parameters})
+        self.levels[path] = Level(path, d, d.inputs, d.outputs)
+        local: dict[str, Any] = {}  # block name -> flat index, or list of subsystem instance paths
+        for bname, spec in d.blocks.items():
+            if spec.is_subsystem:
+                local[bname] = self._instantiate_subsystem(d, path, spec, num, sym, stack)
+            else:
+                local[bname] = self._instantiate_block(d, path, spec, num, sym)
+        self._connect(d, path, local)
+
+    def _instantiate_block(
+        self, d: Diagram, path: str, spec: BlockSpec, num: dict[str, Any], sym: dict[str, Any]
+    ) -> int | None:
+        try:
+            cls = registry.get(spec.type)
+        except registry.UnknownBlockType as e:
+            self.diag.error(spec.type_loc, str(e))
+            return None
+        except ImportError as e:
+            self.diag.error(spec.type_loc, f"block type {spec.type!r} cannot be loaded: {e}")
+            return None
+        full = _join(path, spec.name)
+        numeric: dict[str, Any] = {}
+        pvals: dict[str, Any] = {}
+        ok = True
+        for pname in spec.params:
+            if pname not in cls.params:
+                hint = (
+                    closest(pname, cls.params)
+                    or f"{spec.type} has {', '.join(cls.params) or 'no parameters'}"
+                )
+                self.diag.error(
+                    spec.param_locs[pname],
+                    f"block {spec.name!r} ({spec.type}) has no parameter {pname!r}",
+                    hint,
+                )
+                ok = False
+        for pname, pspec in cls.params.items():
+            loc = spec.param_locs.get(pname, spec.loc)
+            raw = spec.params.get(pname, None)
+            nval, sval, ok1 = self._block_param(full, spec, pname, pspec, raw, loc, num, sym, d)
+            ok &= ok1
+            numeric[pname] = nval
+            pvals[pname] = sval
+        if not ok:
+            return None
+        if "base_dir" in cls.params and "base_dir" not in spec.params:
+            numeric["base_dir"] = pvals["base_dir"] = str(d.folder)
+        try:
+            block = cls(full, **numeric)
+        except BlockError as e:
+            self.diag.error(spec.loc, f"block {spec.name!r} ({spec.type}): {e}")
+            return None
+        except Exception as e:  # a block's setup() failing on a value it did not validate
+            self.diag.error(
+                spec.loc, f"block {spec.name!r} ({spec.type}) failed to set up: {type(e).__name__}: {e}"
+            )
+            return None
+        self.blocks.append(FlatBlock(full, block, spec.loc, pvals))
+        return len(self.blocks) - 1
+
+    def _block_param(
+        self,
+        full: str,
+        spec: BlockSpec,
+        pname: str,
+        pspec: Param,
+        raw: Any,
+        loc: Location,
+        num: dict[str, Any],
+        sym: dict[str, Any],
+        d: Diagram,
+    ) -> tuple[Any, Any, bool]:
+        if pspec.kind is str:
+            value = pspec.default if raw is None else raw
+            if isinstance(value, list) and all(isinstance(v, str) for v in value):
+                value = ", ".join(value)
+            if not isinstance(value, str):
+                self.diag.error(
+                    loc, f"parameter {pname!r} of block {spec.name!r} must be text, got {value!r}"
+                )
+                return value, value, False
+            return value, value, True
+        if raw is None:
+            nval = np.asarray(pspec.default, float)
+            return nval, nval, True
+        try:
+            nval = np.asarray(_numeric(evaluate(raw, num)), float)
+            sval = evaluate(raw, sym)
+        except ExprError as e:
+            self.diag.error(loc, f"parameter {pname!r} of block {spec.name!r}: {e.message}")
+            return None, None, False
+        msg = check_value(pname, pspec, nval)
+        if msg:
+            self.diag.error(loc, f"block {spec.name!r} ({spec.type}): {msg}")
+            return nval, sval, False
+        deps = _sym_deps(sval)
+        if pspec.is_structural:
+            for dep in deps:
+                ep = self.params.get(dep)
+                if ep is None:
+                    continue
+                if ep.tunable:
+                    self.diag.error(
+                        loc,
+                        f"parameter {dep!r} is tunable, but block {spec.name!r} uses it for {pname!r}, "
+                        "which is structural (fixed when the diagram is compiled)",
+                        f"declare {dep!r} with tunable: false",
+                    )
+                ep.baked_by.append(f"{full}.{pname}")
+            return (
+                nval,
+                nval,
+                not any(self.params.get(dep, None) and self.params[dep].tunable for dep in deps),
+            )
+        if not deps:
+            return nval, nval, True
+        # A block parameter bound directly to one exposed parameter lends it its bounds.
+        if isinstance(raw, str) and raw.strip() in d.parameters:
+            ep = self.params.get(_join(full.rsplit(".", 1)[0] if "." in full else "", raw.strip()))
+            if ep is not None:
+                self._tighten(ep, pspec)
+        return nval, sval, True
+
+    @staticmethod
+    def _tighten(ep: ExposedParam, pspec: Param) -> None:
+        lo, hi = pspec.bounds
+        if lo is not None:
+            b = np.broadcast_to(np.asarray(lo, float), ep.shape)
+            ep.min = b.copy() if ep.min is None else np.maximum(ep.min, b)
+        if hi is not None:
+            b = np.broadcast_to(np.asarray(hi, float), ep.shape)
+            ep.max = b.copy() if ep.max is None else np.minimum(ep.max, b)
+
+    def _instantiate_subsystem(
+        self,
+        d: Diagram,
+        path: str,
+        spec: BlockSpec,
+        num: dict[str, Any],
+        sym: dict[str, Any],
+        stack: list[str],
+    ) -> list[str] | None:
+        file = (d.folder / spec.diagram).resolve()
+        if str(file) in stack:
+            chain = " -> ".join(Path(s).name for s in stack[stack.index(str(file)) :] + [str(file)])
+            self.diag.error(
+                spec.diagram_loc or spec.loc,
+                f"recursive subsystem: {chain}",
+                "a diagram may not contain itself",
+            )
+            return None
+        sub = self.load(file, spec.diagram_loc or spec.loc)
+        if sub is None:
+            return None
+        if sub.step is not None and d.step is not None and abs(sub.step - d.step) > 1e-15:
+            self.diag.error(
+                sub.step_loc or sub.loc,
+                f"subsystem step {sub.step:g} s differs from the step {d.step:g} s of {d.name!r}",
+                "remove the step from the subsystem or make them equal",
+            )
+        names = spec.names if spec.count else [""]
+        paths = []
+        for i, inst in enumerate(names):
+            inst_path = _join(_join(path, spec.name), inst) if spec.count else _join(path, spec.name)
+            given: dict[str, tuple[Any, Any, Location]] = {}
+            for pname, raw in spec.params.items():
+                loc = spec.param_locs[pname]
+                item = raw
+                if spec.count and self._per_instance(raw, spec.count, sub, pname):
+                    item = raw[i]
+                try:
+                    nval = np.asarray(_numeric(evaluate(item, num)), float)
+                    sval = evaluate(item, sym)
+                except ExprError as e:
+                    self.diag.error(loc, f"parameter {pname!r} of subsystem {spec.name!r}: {e.message}")
+                    continue
+                given[pname] = (nval, sval, loc)
+            self.instantiate(sub, inst_path, given, stack + [str(file)])
+            paths.append(inst_path)
+        return paths
+
+    @staticmethod
+    def _per_instance(raw: Any, count: int, sub: Diagram, pname: str) -> bool:
+        if not isinstance(raw, list) or len(raw) != count:
+            return False
+        own = sub.parameters.get(pname)
+        own_is_list = own is not None and isinstance(own.value, list)
+        return not own_is_list or all(isinstance(r, list) for r in raw)
+
+    # --- connections ------------------------------------------------------------------------
+    def _connect(self, d: Diagram, path: str, local: dict[str, Any]) -> None:
+        used: set[tuple[str, str]] = set()
+        skipped: set[str] = set()
+        for conn in d.connections:
+            src = self._source_refs(d, path, local, conn.source, conn.loc)
+            if src is None:
+                # Its targets are not reported as unconnected: the error above comes first.
+                skipped.update(t.block or t.port for t in conn.targets)
+                continue
+            if conn.source.block is not None:
+                used.add((conn.source.block, conn.source.port))
+            for tgt in conn.targets:
+                slots = self._target_slots(d, path, local, tgt, conn.loc)
+                if slots is None:
+                    continue
+                if len(slots) != len(src):
+                    self.diag.error(
+                        conn.loc,
+                        f"width mismatch: {conn.source} has width {len(src)} but {tgt} has width {len(slots)}",
+                        "select elements with [a:b] or fix the port widths",
+                    )
+                    continue
+                for slot, ref in zip(slots, src):
+                    self._assign(slot, ref, conn.loc, tgt)
+        self._check_unconnected(d, path, local, used, skipped)
+
+    def _ports_of(
+        self, d: Diagram, path: str, local: dict[str, Any], ep: Endpoint, loc: Location, as_source: bool
+    ):
+        """For an endpoint: (list of (kind, key, width) per instance or block) or None after an error."""
+        if ep.block is None:
+            ports = d.inputs if as_source else d.outputs
+            other = d.outputs if as_source else d.inputs
+            if ep.port not in ports:
+                if ep.port in other:
+                    what = "an output" if as_source else "an input"
+                    self.diag.error(
+                        loc,
+                        f"{ep.port!r} is {what} of diagram {d.name!r}; it cannot be a {'source' if as_source else 'target'} here",
+                    )
+                elif ep.port in d.blocks:
+                    self.diag.error(loc, f"{ep.port!r} is a block; name its port, as in {ep.port}.y")
+                else:
+                    kind = "input" if as_source else "output"
+                    hint = closest(ep.port, list(ports) + list(d.blocks))
+                    self.diag.error(
+                        loc,
+                        f"unknown {kind} {ep.port!r} of diagram {d.name!r}",
+                        hint or f"declare it under {kind}s:",
+                    )
+                return None
+            kind = "in" if as_source else "out"
+            return [((kind, path, ep.port), ports[ep.port].width)]
+        if ep.block not in d.blocks:
+            hint = closest(ep.block, list(d.blocks) + list(d.inputs) + list(d.outputs))
+            self.diag.error(loc, f"unknown block {ep.block!r} in {ep.text!r}", hint)
+            return None
+        target = local.get(ep.block)
+        spec = d.blocks[ep.block]
+        if target is None:
+            return None  # the block itself failed; already reported
+        if isinstance(target, int):
+            if ep.instance is not None:
+                self.diag.error(
+                    loc, f"block {ep.block!r} is not an array of subsystems; write {ep.block}.{ep.port}"
+                )
+                return None
+            blk = self.blocks[target].block
+            ports = blk.out_width if as_source else blk.in_width
+            other = blk.in_width if as_source else blk.out_width
+            if ep.port not in ports:
+                self._unknown_port(loc, ep, spec.type, ports, other, as_source)
+                return None
+            return [(("b", target, ep.port), ports[ep.port])]
+        # subsystem (single or array)
+        inst_paths = target
+        if ep.instance is not None:
+            if not spec.count:
+                self.diag.error(loc, f"subsystem {ep.block!r} is not an array; write {ep.block}.{ep.port}")
+                return None
+            if isinstance(ep.instance, int):
+                if not 0 <= ep.instance < spec.count:
+                    self.diag.error(
+                        loc, f"instance index {ep.instance} out of range 0..{spec.count - 1} for {ep.block!r}"
+                    )
+                    return None
+                inst_paths = [target[ep.instance]]
+            else:
+                if ep.instance not in spec.names:
+                    self.diag.error(
+                        loc, f"{ep.block!r} has no instance {ep.instance!r}", closest(ep.instance, spec.names)
+                    )
+                    return None
+                inst_paths = [target[spec.names.index(ep.instance)]]
+        out = []
+        for ip in inst_paths:
+            level = self.levels.get(ip)
+            if level is None:
+                return None
+            ports = level.outputs if as_source else level.inputs
+            other = level.inputs if as_source else level.outputs
+            if ep.port not in ports:
+                self._unknown_port(
+                    loc,
+                    ep,
+                    f"subsystem {level.diagram.name}",
+                    {k: v.width for k, v in ports.items()},
+                    {k: v.width for k, v in other.items()},
+                    as_source,
+                )
+                return None
+            out.append((("out" if as_source else "in", ip, ep.port), ports[ep.port].width))
+        return out
+
+    def _unknown_port(
+        self, loc: Location, ep: Endpoint, what: str, ports: Any, other: Any, as_source: bool
+    ) -> None:
+        kind = "output" if as_source else "input"
+        if ep.port in other:
+            okind = "an input" if as_source else "an output"
+            self.diag.error(
+                loc,
+                f"{ep.block}.{ep.port} is {okind} of {what}, not {'an output' if as_source else 'an input'}",
+            )
+            return
+        hint = closest(ep.port, ports) or f"its {kind}s: {', '.join(ports) or 'none'}"
+        self.diag.error(loc, f"block {ep.block!r} ({what}) has no {kind} {ep.port!r}", hint)
+
+    def _select(self, n: int, ep: Endpoint, loc: Location) -> list[int] | None:
+        if ep.select is None:
+            return list(range(n))
+        if isinstance(ep.select, slice):
+            idx = list(range(n))[ep.select]
+            if not idx or (ep.select.start or 0) >= n or (ep.select.stop is not None and ep.select.stop > n):
+                self.diag.error(
+                    loc, f"selection in {ep.text!r} is out of range for width {n} (indices 0..{n - 1})"
+                )
+                return None
+            return idx
+        bad = [i for i in ep.select if not 0 <= i < n]
+        if bad:
+            self.diag.error(
+                loc, f"element {bad[0]} in {ep.text!r} is out of range for width {n} (indices 0..{n - 1})"
+            )
+            return None
+        return list(ep.select)
+
+    def _source_refs(
+        self, d: Diagram, path: str, local: dict[str, Any], ep: Endpoint, loc: Location
+    ) -> list[Ref] | None:
+        ports = self._ports_of(d, path, local, ep, loc, as_source=True)
+        if ports is None:
+            return None
+        refs: list[Ref] = [(*key, e) for key, width in ports for e in range(width)]
+        idx = self._select(len(refs), ep, loc)
+        return None if idx is None else [refs[i] for i in idx]
+
+    def _target_slots(
+        self, d: Diagram, path: str, local: dict[str, Any], ep: Endpoint, loc: Location
+    ) -> list[Ref] | None:
+        ports = self._ports_of(d, path, local, ep, loc, as_source=False)
+        if ports is None:
+            return None
+        slots: list[Ref] = [(*key, e) for key, width in ports for e in range(width)]
+        idx = self._select(len(slots), ep, loc)
+        return None if idx is None else [slots[i] for i in idx]
+
+    def _assign(self, slot: Ref, ref: Ref, loc: Location, tgt: Endpoint) -> None:
+        kind = slot[0]
+        if kind == "b":
+            _, bi, port, e = slot
+            drv = self.drivers.setdefault((bi, port), [None] * self.blocks[bi].block.in_width[port])
+            if drv[e] is not None:
+                self._twice(slot, loc, tgt, e)
+                return
+            drv[e] = ref
+        else:
+            table = self.alias if kind == "in" else self.outmap
+            if slot in table:
+                self._twice(slot, loc, tgt, slot[3])
+                return
+            table[slot] = ref
+        self.driver_locs[slot] = loc
+
+    def _twice(self, slot: Ref, loc: Location, tgt: Endpoint, e: int) -> None:
+        first = self.driver_locs.get(slot)
+        where = f" (first at line {first.line})" if first and first.line else ""
+        self.diag.error(
+            loc, f"{tgt.text} element {e} is driven twice{where}", "an input takes exactly one source"
+        )
+
+    def _check_unconnected(
+        self, d: Diagram, path: str, local: dict[str, Any], used: set[tuple[str, str]], skipped: set[str]
+    ) -> None:
+        for bname, target in local.items():
+            spec = d.blocks[bname]
+            if target is None or bname in skipped:
+                continue
+            if isinstance(target, int):
+                blk = self.blocks[target].block
+                for port, width in blk.in_width.items():
+                    drv = self.drivers.get((target, port), [None] * width)
+                    missing = [i for i, r in enumerate(drv) if r is None]
+                    if missing:
+                        self.diag.error(
+                            spec.loc,
+                            f"input {bname}.{port}{_elems(missing, width)} is not connected",
+                            f"connect it, e.g. '- some.output -> {bname}.{port}'",
+                        )
+                for port in blk.out_width:
+                    if (bname, port) not in used:
+                        self.diag.warning(
+                            spec.loc, f"output {bname}.{port} is not used", "connect it or to a Terminator"
+                        )
+            else:
+                for i, ip in enumerate(target):
+                    level = self.levels.get(ip)
+                    if level is None:
+                        continue
+                    label = f"{bname}[{spec.names[i]}]" if spec.count else bname
+                    for port, ps in level.inputs.items():
+                        missing = [e for e in range(ps.width) if ("in", ip, port, e) not in self.alias]
+                        if missing:
+                            self.diag.error(
+                                spec.loc,
+                                f"input {label}.{port}{_elems(missing, ps.width)} is not connected",
+                                f"connect it, e.g. '- some.output -> {bname}.{port}'",
+                            )
+                for port in self.levels[target[0]].outputs if target and target[0] in self.levels else {}:
+                    if (bname, port) not in used:
+                        self.diag.warning(spec.loc, f"output {bname}.{port} is not used")
+        for port, ps in d.outputs.items():
+            if port in skipped:
+                continue
+            missing = [e for e in range(ps.width) if ("out", path, port, e) not in self.outmap]
+            if missing:
+                self.diag.error(
+                    ps.loc,
+                    f"output {port!r}{_elems(missing, ps.width)} of diagram {d.name!r} is not driven",
+                    f"add a connection '- block.port -> {port}'",
+                )
+
+    # --- resolution ---------------------------------------------------------------------------
+    def resolve(self, ref: Ref | None, loc: Location | None = None) -> Ref | None:
+        seen: list[Ref] = []
+        while ref is not None:
+            kind = ref[0]
+            if kind == "b" or (kind == "in" and ref[1] == ""):
+                return ref
+            if ref in seen:
+                chain = " -> ".join(f"{r[1]}.{r[2]}[{r[3]}]" for r in seen)
+                self.diag.error(loc or Location(), f"algebraic loop through subsystem ports: {chain}")
+                return None
+            seen.append(ref)
+            ref = (self.alias if kind == "in" else self.outmap).get(ref)
+        return None
+
+
+def _elems(missing: list[int], width: int) -> str:
+    if width == 1 or len(missing) == width:
+        return ""
+    return f"[{', '.join(map(str, missing[:6]))}{', ...' if len(missing) > 6 else ''}]"
+
+
+def _fmt(v: Any) -> str:
+    a = np.asarray(v, float)
+    return f"{float(a):g}" if a.ndim == 0 else np.array2string(a, precision=6, separator=", ")
+
+
+def flatten(
+    path: str | Path, diag: Diagnostics, overrides: dict[str, Any] | None = None, step: float | None = None
+) -> FlatGraph | None:
+    """Flatten the diagram at ``path``. ``overrides`` replaces top-level (or hierarchical) parameter
+    values before compilation, as ``--set name=value`` does. Returns None when errors were found
+    (they are in ``diag``)."""
+    registry.load_env_paths()
+    fl = Flattener(diag, overrides)
+    top = fl.load(Path(path), None)
+    if top is None:
+        return None
+    if step is not None:
+        if not (step > 0 and np.isfinite(step)):
+            diag.error(top.loc, f"step must be a positive number of seconds, got {step!r}")
+        top.step = step
+    if top.step is None:
+        diag.error(top.loc, f"diagram {top.name!r} has no step", "add 'step: 1 ms' (the fixed step)")
+    fl.instantiate(top, "", {}, [str(Path(path).resolve())])
+    for name in fl.overrides:
+        diag.error(Location(str(path)), f"--set {name}: no such parameter", closest(name, fl.params))
+    drivers: dict[tuple[int, str], list[Ref | None]] = {}
+    for key, refs in fl.drivers.items():
+        drivers[key] = [fl.resolve(r, fl.blocks[key[0]].loc) for r in refs]
+    outputs = {
+        port: [fl.resolve(fl.outmap.get(("out", "", port, e)), spec.loc) for e in range(spec.width)]
+        for port, spec in top.outputs.items()
+    }
+    return FlatGraph(
+        top=top,
+        blocks=fl.blocks,
+        params=fl.params,
+        drivers=drivers,
+        outputs=outputs,
+        files=fl.files,
+        step=top.step or 1.0,
+        method=top.method,
+        substeps=top.substeps,
+    )
+
+
+def source_digest(graph: FlatGraph) -> str:
+    """A hash of every file that went into the graph and of the block classes' source."""
+    h = hashlib.sha256()
+    for f in sorted(set(graph.files)):
+        try:
+            h.update(Path(f).read_bytes())
+        except OSError:
+            h.update(f.encode())
+    seen = set()
+    for fb in graph.blocks:
+        mod = inspect.getmodule(type(fb.block))
+        if mod is not None and mod.__name__ not in seen:
+            seen.add(mod.__name__)
+            try:
+                h.update(inspect.getsource(mod).encode())
+            except (OSError, TypeError):
+                h.update(mod.__name__.encode())
+    from zerog_fmu.blocks import core
+
+    h.update(inspect.getsource(core).encode())
+    return h.hexdigest()
