@@ -501,6 +501,8 @@ class Flattener:
                 used.add((conn.source.block, conn.source.port))
             for tgt in conn.targets:
                 slots = self._target_slots(d, path, local, tgt, conn.loc)
+                if slots is None or len(slots) != len(src):
+                    skipped.add(tgt.block or tgt.port)
                 if slots is None:
                     continue
                 if len(slots) != len(src):

@@ -1,0 +1,221 @@
+"""Subsystems, arrays of subsystems and parameters flatten to what the same diagram written flat does."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from zerog_fmu.assemble import compile_diagram
+from zerog_fmu.diagnostics import DiagramError
+from zerog_fmu.simulate import simulate_model
+
+STAGE = """
+diagram: stage
+description: gain then unit delay, plus a feed-through tap
+parameters:
+  K: {value: 2, min: 0, max: 50, tunable: true, unit: 1, description: stage gain}
+  x0: 0
+inputs: {u: 1}
+outputs: {y: 1, tap: 1}
+blocks:
+  g: {type: Gain, params: {K: K}}
+  d: {type: UnitDelay, params: {initial: x0}}
+connections:
+  - u -> g.u
+  - g.y -> d.u, tap
+  - d.y -> y
+"""
+
+HIER = """
+diagram: chain
+step: 10 ms
+parameters:
+  base: {value: 1.5, min: 0, tunable: true}
+inputs: {u: 1}
+outputs: {y: 3, taps: 3, first: 1}
+blocks:
+  head: {type: subsystem, diagram: stage.yaml, params: {K: 2*base, x0: 1}}
+  stages:
+    type: subsystem
+    diagram: stage.yaml
+    count: 3
+    names: [a, b, c]
+    params: {K: [1, 2, 3]}
+connections:
+  - u -> head.u
+  - head.y -> stages.a.u, first
+  - stages[0].y -> stages.b.u
+  - stages.b.y -> stages.c.u
+  - stages.y -> y
+  - stages.tap -> taps
+"""
+
+FLAT = """
+diagram: chain_flat
+step: 10 ms
+parameters:
+  base: {value: 1.5, min: 0, tunable: true}
+  Ka: {value: 1, tunable: true}
+  Kb: {value: 2, tunable: true}
+  Kc: {value: 3, tunable: true}
+inputs: {u: 1}
+outputs: {y: 3, taps: 3, first: 1}
+blocks:
+  hg: {type: Gain, params: {K: 2*base}}
+  hd: {type: UnitDelay, params: {initial: 1}}
+  ag: {type: Gain, params: {K: Ka}}
+  ad: {type: UnitDelay}
+  bg: {type: Gain, params: {K: Kb}}
+  bd: {type: UnitDelay}
+  cg: {type: Gain, params: {K: Kc}}
+  cd: {type: UnitDelay}
+  ys: {type: Mux, params: {widths: [1, 1, 1]}}
+  ts: {type: Mux, params: {widths: [1, 1, 1]}}
+connections:
+  - u -> hg.u
+  - hg.y -> hd.u
+  - hd.y -> ag.u, first
+  - ag.y -> ad.u, ts.in0
+  - ad.y -> bg.u, ys.in0
+  - bg.y -> bd.u, ts.in1
+  - bd.y -> cg.u, ys.in1
+  - cg.y -> cd.u, ts.in2
+  - cd.y -> ys.in2
+  - ys.y -> y
+  - ts.y -> taps
+"""
+
+
+@pytest.fixture
+def diagrams(write):
+    write("stage.yaml", STAGE)
+    return write("chain.yaml", HIER), write("flat.yaml", FLAT)
+
+
+def test_hierarchical_equals_flat(diagrams):
+    hier, flat = map(compile_diagram, diagrams)
+    u = lambda t: np.sin(3 * t) + 0.2  # noqa: E731
+    rh = simulate_model(hier, 5.0, inputs={"u": u})
+    rf = simulate_model(flat, 5.0, inputs={"u": u})
+    for name in ("y", "taps", "first"):
+        np.testing.assert_array_equal(rh[name], rf[name])
+    # and the chain does what it says: y_c(k) = 3*2*1 * (2*1.5) * u(k-4) for k >= 4
+    t = rh.time
+    np.testing.assert_allclose(rh["y"][4:, 2], 6 * 3.0 * u(t[:-4]), rtol=1e-12)
+
+
+def test_exposed_parameters_follow_the_hierarchy(diagrams):
+    hier = compile_diagram(diagrams[0])
+    params = {p.name: p for p in hier.parameters}
+    # base is exposed; head.K = 2*base is derived (not exposed); head.x0 is exposed with its override
+    assert set(params) == {
+        "base",
+        "head.x0",
+        "stages.a.K",
+        "stages.b.K",
+        "stages.c.K",
+        "stages.a.x0",
+        "stages.b.x0",
+        "stages.c.x0",
+    }
+    k = params["stages.b.K"]
+    assert (float(k.start), k.variability, k.group, k.description) == (
+        2.0,
+        "tunable",
+        "stages.b",
+        "stage gain",
+    )
+    assert (float(k.min), float(k.max)) == (0.0, 50.0)
+    assert params["head.x0"].variability == "fixed"
+
+
+def test_derived_parameter_follows_its_source(diagrams):
+    hier, flat = map(compile_diagram, diagrams)
+    rh = simulate_model(hier, 1.0, inputs={"u": 1.0}, params={"base": 4.0, "stages.c.K": 7.0})
+    rf = simulate_model(flat, 1.0, inputs={"u": 1.0}, params={"base": 4.0, "Kc": 7.0})
+    np.testing.assert_array_equal(rh["y"], rf["y"])
+    assert rh["y"][-1, 2] == pytest.approx(1 * 2 * 7 * 8.0)
+
+
+def test_parameter_change_between_steps(diagrams):
+    hier = compile_diagram(diagrams[0])
+    r = simulate_model(hier, 1.0, inputs={"u": 1.0}, changes=[(50, {"stages.a.K": 10.0})])
+    taps = r["taps"][:, 0]  # = K_a * head.y, feed-through: the change shows at step 50 itself
+    assert taps[49] == pytest.approx(3.0) and taps[50] == pytest.approx(30.0)
+
+
+def test_set_override_of_hierarchical_parameter(diagrams):
+    hier = compile_diagram(diagrams[0], overrides={"stages.b.K": "5"})
+    assert float(hier.variable("stages.b.K").start) == 5.0
+    with pytest.raises(DiagramError, match="no such parameter"):
+        compile_diagram(diagrams[0], overrides={"stages.b.Q": "5"})
+
+
+def test_feedthrough_dependencies(diagrams):
+    hier = compile_diagram(diagrams[0])
+    # head.y comes from a delay: no feed-through; taps of stage a depend on head.y (a delay): none
+    assert hier.dependencies == {"y": [], "taps": [], "first": []}
+
+
+def test_user_block_folder(write):
+    write(
+        "myblocks/twice.py",
+        '''
+        from zerog_fmu.blocks.core import Block, Port
+
+        class Twice(Block):
+            """y = 2 u"""
+            inputs = {"u": 1}
+            outputs = {"y": Port(1, feedthrough=True)}
+
+            def output(self, ctx, x, u, p):
+                return {"y": 2 * u.u}
+        ''',
+    )
+    p = write(
+        "user.yaml",
+        """
+        diagram: user
+        step: 1 ms
+        block_paths: [myblocks]
+        inputs: {u: 1}
+        outputs: {y: 1}
+        blocks:
+          t: {type: Twice}
+        connections: [u -> t.u, t.y -> y]
+        """,
+    )
+    m = compile_diagram(p)
+    assert m.dependencies == {"y": ["u"]}
+    assert simulate_model(m, 0.002, inputs={"u": 3.0})["y"].tolist() == [6.0, 6.0, 6.0]
+
+
+def test_block_declaring_no_feedthrough_but_using_input_is_caught(write):
+    write(
+        "liar/liar.py",
+        """
+        from zerog_fmu.blocks.core import Block, Port
+
+        class Liar(Block):
+            inputs = {"u": 1}
+            outputs = {"y": Port(1, feedthrough=False)}
+
+            def output(self, ctx, x, u, p):
+                return {"y": u.u}
+        """,
+    )
+    p = write(
+        "l.yaml",
+        """
+        diagram: l
+        step: 1 ms
+        block_paths: [liar]
+        inputs: {u: 1}
+        outputs: {y: 1}
+        blocks:
+          b: {type: Liar}
+        connections: [u -> b.u, b.y -> y]
+        """,
+    )
+    with pytest.raises(DiagramError, match="declares no feed-through"):
+        compile_diagram(p)
