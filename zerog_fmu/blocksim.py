@@ -77,7 +77,7 @@ def simulate_block(
     vxn = ca.vertcat(*[xn[n] for n in order_x]) if order_x else ca.SX(0, 1)
     f = ca.Function("blockstep", [vx, vu, vp, k], [vy, vxn])
 
-    pnum = (
+    pnum: Any = (
         np.concatenate([np.asarray(pvals[n], float).reshape(-1, order="F") for n in order_p])
         if order_p
         else []

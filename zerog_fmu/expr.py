@@ -21,7 +21,7 @@ import numpy as np
 try:  # the runtime may evaluate numeric expressions without CasADi installed
     import casadi as ca
 except ImportError:  # pragma: no cover - exercised only on a runtime-only install
-    ca = None
+    ca = None  # type: ignore[assignment]
 
 
 class ExprError(ValueError):

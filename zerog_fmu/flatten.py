@@ -265,7 +265,7 @@ class Flattener:
         return [n for n in order if n in deps]
 
     def _bounds(self, spec: Any, env: dict[str, Any], pname: str) -> tuple[Any, Any] | None:
-        out = []
+        out: list[Any] = []
         for b in (spec.min, spec.max):
             if b is None:
                 out.append(None)

@@ -216,7 +216,8 @@ def simulate_model(
     if not (stop_time >= 0 and math.isfinite(stop_time)):
         raise SimulationError(f"stop time must be a finite number >= 0, got {stop_time!r}")
     if isinstance(inputs, InputTable):
-        inputs = inputs.for_model(model)
+        inputs = dict(inputs.for_model(model))
+    inputs_map: Mapping[str, Any] | None = inputs
     n_steps = int(round(stop_time / model.step))
     p = parameter_vector(model, params)
     schedule = sorted((int(k), dict(v)) for k, v in changes)
@@ -237,7 +238,7 @@ def simulate_model(
         while pending and pending[0][0] <= a:
             p = parameter_vector(model, pending.pop(0)[1], p)
         n = b - a
-        U = np.vstack([input_matrix(model, inputs, a, n), (a + np.arange(n)).reshape(1, -1)])
+        U = np.vstack([input_matrix(model, inputs_map, a, n), (a + np.arange(n)).reshape(1, -1)])
         acc = stepper.mapaccum("acc", n)
         X, Yc = acc(x, U, p)
         X = np.asarray(X, float).reshape(model.nx, n)
@@ -248,7 +249,7 @@ def simulate_model(
             bar.update(n)
     while pending and pending[0][0] <= n_steps:
         p = parameter_vector(model, pending.pop(0)[1], p)
-    u_last = input_matrix(model, inputs, n_steps, 1)[:, 0]
+    u_last = input_matrix(model, inputs_map, n_steps, 1)[:, 0]
     Y[:, n_steps] = np.asarray(model.output(x, u_last, p, float(n_steps)), float).reshape(-1)
     if bar:
         bar.close()
