@@ -18,11 +18,29 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"zerog-fmu {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module, helptext) in COMMANDS.items():
-        mod = importlib.import_module(module)
+        try:
+            mod = importlib.import_module(module)
+        except ImportError as e:
+            # e.g. the compiler's extras on a runtime-only install: the other commands still work
+            p = sub.add_parser(name, help=f"{helptext} (unavailable: {e.name or e})", add_help=False)
+            p.add_argument("rest", nargs=argparse.REMAINDER)
+            p.set_defaults(_run=_unavailable(name, e))
+            continue
         p = sub.add_parser(name, help=helptext, description=mod.__doc__)
         mod.add_arguments(p)
         p.set_defaults(_run=mod.run)
     return parser
+
+
+def _unavailable(name: str, error: ImportError):
+    def run(args: argparse.Namespace) -> int:
+        print(
+            f"zerog {name}: unavailable here, {error}; install the compiler extras: pip install 'zerog-fmu[compiler]'",
+            file=sys.stderr,
+        )
+        return 2
+
+    return run
 
 
 def _version() -> str:
