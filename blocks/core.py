@@ -155,7 +155,7 @@ class Context:
     substeps: int = 1
 
 
-def to_column(value: Any, width: int, where: str) -> ca.SX:
+def to_column(value: Any, width: int, where: str) -> Any:
     """Convert a block's returned value (number, list, numpy array, SX/DM) to an SX column."""
     if isinstance(value, (ca.SX, ca.MX)):
         v = value

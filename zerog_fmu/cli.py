@@ -10,6 +10,7 @@ import sys
 COMMANDS: dict[str, tuple[str, str]] = {
     "check": ("zerog_fmu.commands.check", "check diagrams and system files"),
     "simulate": ("zerog_fmu.commands.simulate", "run the Python reference simulation of a diagram"),
+    "identify": ("zerog_fmu.commands.identify", "identify the prototype's mass, centre of mass and JR3 offsets"),
 }
 
 

@@ -1,0 +1,82 @@
+"""Routing: join, split and pick elements of vector signals. Every output feeds through."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import casadi as ca
+
+from .core import Block, BlockError, Context, Param, Port, Signals
+from .math import int_list, int_value, width_param
+
+
+class Mux(Block):
+    """y = [in0; in1; ...]: inputs of ``widths`` (e.g. [3, 3]) stacked into one vector of
+    sum(widths) elements. Output ``y`` feeds through from every input."""
+
+    outputs = {"y": Port(1, feedthrough=True)}
+    params = {
+        "widths": Param(
+            [1, 1], structural=True, integer=True, shape=(None,), description="width of each input"
+        ),
+    }
+
+    def setup(self) -> None:
+        widths = int_list(self, "widths", 1)
+        self.in_ports = {f"in{i}": Port(w) for i, w in enumerate(widths)}
+        self.out_ports["y"] = Port(sum(widths), feedthrough=True)
+
+    def output(self, ctx: Context, x: Signals, u: Signals, p: Signals) -> dict[str, Any]:
+        return {"y": ca.vertcat(*[u[n] for n in self.in_ports])}
+
+
+class Demux(Block):
+    """[out0; out1; ...] = u: a vector of sum(widths) elements split into outputs of ``widths``.
+    Every output feeds through from ``u``."""
+
+    inputs = {"u": Port(2)}
+    params = {
+        "widths": Param(
+            [1, 1], structural=True, integer=True, shape=(None,), description="width of each output"
+        ),
+    }
+
+    def setup(self) -> None:
+        self.widths = int_list(self, "widths", 1)
+        self.in_ports["u"] = Port(sum(self.widths))
+        self.out_ports = {f"out{i}": Port(w, feedthrough=True) for i, w in enumerate(self.widths)}
+
+    def output(self, ctx: Context, x: Signals, u: Signals, p: Signals) -> dict[str, Any]:
+        out, start = {}, 0
+        for i, w in enumerate(self.widths):
+            out[f"out{i}"] = u.u[start : start + w]
+            start += w
+        return out
+
+
+class Selector(Block):
+    """y_j = u[indices_j]: picks elements (0-based, repeats and any order allowed) of an input of
+    ``width`` elements. Output ``y`` feeds through from ``u``."""
+
+    inputs = {"u": Port("width")}
+    outputs = {"y": Port(1, feedthrough=True)}
+    params = {
+        "indices": Param(
+            [0], structural=True, integer=True, shape=(None,), description="0-based element indices"
+        ),
+        "width": width_param("width of the input"),
+    }
+
+    def setup(self) -> None:
+        self.indices = int_list(self, "indices", 0)
+        width = int_value(self, "width")
+        bad = [i for i in self.indices if i >= width]
+        if bad:
+            raise BlockError(
+                f"Selector: index {bad[0]} is out of range for an input of width {width} "
+                f"(indices are 0-based: 0 .. {width - 1})"
+            )
+        self.out_ports["y"] = Port(len(self.indices), feedthrough=True)
+
+    def output(self, ctx: Context, x: Signals, u: Signals, p: Signals) -> dict[str, Any]:
+        return {"y": ca.vertcat(*[u.u[i] for i in self.indices])}
