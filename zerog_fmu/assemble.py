@@ -85,6 +85,19 @@ def _variable_shape(width: int) -> tuple[int, ...]:
     return () if width == 1 else (width,)
 
 
+def _port_variables(ports: dict[str, Any], causality: Any) -> list[Variable]:
+    """Model variables of the top diagram's inputs or outputs, packed in declaration order."""
+    out, off = [], 0
+    for name, spec in ports.items():
+        shape = _variable_shape(spec.width)
+        start = np.broadcast_to(np.asarray(spec.start, float), (spec.width,)).reshape(shape)
+        out.append(
+            Variable(name, causality, shape, off, start.copy(), "continuous", spec.unit, spec.description)
+        )
+        off += spec.width
+    return out
+
+
 def assemble(g: FlatGraph, diag: Diagnostics) -> Model | None:
     """Build the Model of a flat graph; None (with errors in ``diag``) on failure."""
     order = signal_order(g, diag)
@@ -157,16 +170,13 @@ def assemble(g: FlatGraph, diag: Diagnostics) -> Model | None:
     u_vec = vec([u_sym[n] for n in top.inputs])
     exposed = [ep for ep in g.params.values() if not ep.baked_by]
     p_vec = vec([ep.symbol for ep in exposed])
-    y_list = [ca.vertcat(*[element(r) for r in refs]) for refs in g.outputs.values()]
-    y_vec = vec(y_list)
-    xn_vec = vec(list(xn_list))
-
     # Baked parameters (structural uses) are constants from here on.
     baked = [ep for ep in g.params.values() if ep.baked_by]
-    if baked:
-        syms = [ep.symbol for ep in baked]
-        vals = [ca.DM(np.asarray(ep.value, float).reshape(-1)) for ep in baked]
-        y_vec, xn_vec = ca.substitute([y_vec, xn_vec], syms, vals)
+    baked_syms = [ep.symbol for ep in baked]
+    baked_vals = [ca.DM(np.asarray(ep.value, float).reshape(-1)) for ep in baked]
+
+    def bake(exprs: list[ca.SX]) -> list[ca.SX]:
+        return list(ca.substitute(exprs, baked_syms, baked_vals)) if baked else exprs
 
     x0_items = []
     for fb in g.blocks:
@@ -175,13 +185,8 @@ def assemble(g: FlatGraph, diag: Diagnostics) -> Model | None:
         init = fb.block.initial_state(Signals(fb.pvals, "parameter"))
         for s, w in fb.block.state_width.items():
             x0_items.append(to_column(init[s], w, f"initial value of state {fb.path}.{s}"))
-    x0_vec = vec(x0_items)
-    if baked:
-        x0_vec = ca.substitute(
-            [x0_vec],
-            [ep.symbol for ep in baked],
-            [ca.DM(np.asarray(ep.value, float).reshape(-1)) for ep in baked],
-        )[0]
+    y_list = bake([ca.vertcat(*[element(r) for r in refs]) for refs in g.outputs.values()])
+    y_vec, xn_vec, x0_vec = bake([vec(y_list), vec(list(xn_list)), vec(x0_items)])
 
     allowed = {str(s) for s in ca.symvar(ca.vertcat(x_vec, u_vec, p_vec, k))}
     free = [s for s in ca.symvar(ca.vertcat(y_vec, xn_vec, x0_vec)) if str(s) not in allowed]
@@ -198,37 +203,8 @@ def assemble(g: FlatGraph, diag: Diagnostics) -> Model | None:
         f"{name}_update", [x_vec, u_vec, p_vec, k], [xn_vec], ["x", "u", "p", "k"], ["x_next"]
     )
 
-    inputs, off = [], 0
-    for n, spec in top.inputs.items():
-        start = np.broadcast_to(np.asarray(spec.start, float), (spec.width,)).copy()
-        inputs.append(
-            Variable(
-                n,
-                "input",
-                _variable_shape(spec.width),
-                off,
-                start.reshape(_variable_shape(spec.width)),
-                "continuous",
-                spec.unit,
-                spec.description,
-            )
-        )
-        off += spec.width
-    outputs, off = [], 0
-    for n, spec in top.outputs.items():
-        outputs.append(
-            Variable(
-                n,
-                "output",
-                _variable_shape(spec.width),
-                off,
-                np.zeros(_variable_shape(spec.width)),
-                "continuous",
-                spec.unit,
-                spec.description,
-            )
-        )
-        off += spec.width
+    inputs = _port_variables(top.inputs, "input")
+    outputs = _port_variables(top.outputs, "output")
     parameters, off = [], 0
     for ep in exposed:
         parameters.append(
@@ -248,15 +224,10 @@ def assemble(g: FlatGraph, diag: Diagnostics) -> Model | None:
         )
         off += ep.size
 
-    deps: dict[str, list[str]] = {}
-    for var, expr in zip(outputs, y_list):
-        if baked:
-            expr = ca.substitute(
-                [expr],
-                [ep.symbol for ep in baked],
-                [ca.DM(np.asarray(ep.value, float).reshape(-1)) for ep in baked],
-            )[0]
-        deps[var.name] = [n for n in top.inputs if ca.depends_on(expr, u_sym[n])]
+    deps = {
+        var.name: [n for n in top.inputs if ca.depends_on(expr, u_sym[n])]
+        for var, expr in zip(outputs, y_list)
+    }
 
     state_names = []
     for fb in g.blocks:
