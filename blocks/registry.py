@@ -56,6 +56,22 @@ BUILTIN: dict[str, str] = {
     "StateSpace": "continuous:StateSpace",
     # sinks
     "Terminator": "sinks:Terminator",
+    # domain
+    "TitanKinematics": "kinematics:TitanKinematics",
+    "DampedInverse": "kinematics:DampedInverse",
+    "JointTorqueFromWrench": "kinematics:JointTorqueFromWrench",
+    "PrototypeGravity": "gravity:PrototypeGravity",
+    "ManipulatorGravity": "gravity:ManipulatorGravity",
+    "TrajectoryGenerator": "spacecraft:TrajectoryGenerator",
+    "FreeFloatingSpacecraft": "spacecraft:FreeFloatingSpacecraft",
+    "AdaptiveVelocityLoop": "joint_control:AdaptiveVelocityLoop",
+    "AdaptiveTorqueLoop": "joint_control:AdaptiveTorqueLoop",
+    "HydraulicJoint": "hydraulics:HydraulicJoint",
+    "TitanPlant": "hydraulics:TitanPlant",
+    "Resolver": "sensors:Resolver",
+    "RateSensor": "sensors:RateSensor",
+    "ForceSensor": "sensors:ForceSensor",
+    "JumpFilter": "sensors:JumpFilter",
 }
 
 _user: dict[str, type[Block]] = {}

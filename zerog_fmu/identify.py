@@ -6,6 +6,8 @@ At rest (v = v' = 0), (1.2) gives gp + A^T (fs - f0) = 0 (frames and signs of
     f = f0_force + m g_s,        n = f0_moment + c x (m g_s) = f0_moment - [g_s]x (m c),
 
 linear in the ten parameters theta = [m, m c (3), f0 (6)]: the standard 10-parameter least squares.
+It separates into forces (m, force offsets) and moments (m c, moment offsets), each half with its
+own noise level in the standard errors.
 The seed's estimated force-moments are fs_est = A^-T gp + f0 in its sign (f0 - A^-T gp here).
 
 Error figures (``Identification``):
@@ -138,15 +140,23 @@ def identify(poses: Poses, g0: float = G0) -> Identification:
             f"{n} pose(s) do not determine m, c and the offsets: gravity must point in at least two "
             "different directions in sensor axes (turn the wrist, pitch and yaw between poses; 12-24 poses is typical)"
         )
-    theta, *_ = np.linalg.lstsq(Y, W, rcond=None)
+    # The force rows involve only m and the force offsets, the moment rows only m c and the moment
+    # offsets: the fit separates into two, each with its own noise level (JR3: 0.2 N, 0.02 N m).
+    theta, cov = np.zeros(PARAMETERS), np.zeros((PARAMETERS, PARAMETERS))
+    rows = np.arange(len(W)).reshape(-1, 6)
+    for comp, cols in (([0, 1, 2], [0, 4, 5, 6]), ([3, 4, 5], [1, 2, 3, 7, 8, 9])):
+        Yg, Wg = Y[rows[:, comp].reshape(-1)][:, cols], W[rows[:, comp].reshape(-1)]
+        tg, *_ = np.linalg.lstsq(Yg, Wg, rcond=None)
+        r = Wg - Yg @ tg
+        theta[cols] = tg
+        cov[np.ix_(cols, cols)] = float(r @ r) / max(len(Wg) - len(cols), 1) * np.linalg.inv(Yg.T @ Yg)
     W_est = Y @ theta
     resid = W - W_est
-    dof = max(len(W) - PARAMETERS, 1)
-    sigma2 = float(resid @ resid) / dof
-    cov = sigma2 * np.linalg.inv(Y.T @ Y)
     m = float(theta[0])
     if m <= 0:
-        raise IdentificationError(f"the identified mass is {m:g} kg; check the sign and units of the wrench columns")
+        raise IdentificationError(
+            f"the identified mass is {m:g} kg; check the sign and units of the wrench columns"
+        )
     c = theta[1:4] / m
     # Standard error of c = (m c) / m by first-order propagation.
     Jc = np.hstack([-theta[1:4, None] / m**2, np.eye(3) / m])
@@ -177,7 +187,9 @@ def sensor_orientations(q: np.ndarray, dh: Any = None, tool: Any = None) -> np.n
     from zerog_fmu.blocks.kinematics import TITAN_DH, TOOL_OFFSET, tip_kinematics
 
     qs = ca.SX.sym("q", 6)
-    kin = tip_kinematics(qs, ca.DM(TITAN_DH if dh is None else dh), TOOL_OFFSET if tool is None else tool, np.zeros(3))
+    kin = tip_kinematics(
+        qs, ca.DM(TITAN_DH if dh is None else dh), TOOL_OFFSET if tool is None else tool, np.zeros(3)
+    )
     f = ca.Function("sensor_R", [qs], [kin["R"]])
     return np.array([np.asarray(f(row)) for row in np.asarray(q, float)])
 
@@ -224,10 +236,10 @@ def write_poses(path: str | Path, poses: Poses) -> None:
         for line in poses.comments:
             fh.write(f"# {line}\n")
         w = csv.writer(fh)
-        has_q = poses.q is not None
-        w.writerow((JOINT_COLUMNS if has_q else ROTATION_COLUMNS) + WRENCH_COLUMNS)
+        first_columns = poses.q if poses.q is not None else poses.R.reshape(-1, 9)
+        w.writerow((JOINT_COLUMNS if poses.q is not None else ROTATION_COLUMNS) + WRENCH_COLUMNS)
         for i in range(len(poses)):
-            first = poses.q[i] if has_q else poses.R[i].reshape(-1)
+            first = first_columns[i]
             w.writerow([repr(float(v)) for v in (*first, *poses.wrench[i])])
 
 
@@ -238,7 +250,11 @@ def read_poses(path: str | Path) -> Poses:
         text = path.read_text()
     except OSError as e:
         raise IdentificationError(f"cannot read: {e.strerror or e}", str(path)) from None
-    rows = [(i + 1, line) for i, line in enumerate(text.splitlines()) if line.strip() and not line.lstrip().startswith("#")]
+    rows = [
+        (i + 1, line)
+        for i, line in enumerate(text.splitlines())
+        if line.strip() and not line.lstrip().startswith("#")
+    ]
     if not rows:
         raise IdentificationError(
             f"no header row; expected columns q1..q6 or R11..R33, and {', '.join(WRENCH_COLUMNS)}", str(path)
@@ -257,14 +273,17 @@ def read_poses(path: str | Path) -> Poses:
     for line_no, line in rows[1:]:
         cells = next(csv.reader([line]))
         if len(cells) < len(header):
-            raise IdentificationError(f"{len(cells)} value(s), the header has {len(header)}", f"{path}:{line_no}")
-        try:
-            values = [float(cells[i]) for i in index]
-        except ValueError:
-            bad = next(header[i] for i in index if not _is_float(cells[i]))
             raise IdentificationError(
-                f"column {bad}: {cells[header.index(bad)]!r} is not a number", f"{path}:{line_no}"
-            ) from None
+                f"{len(cells)} value(s), the header has {len(header)}", f"{path}:{line_no}"
+            )
+        values = []
+        for i in index:
+            try:
+                values.append(float(cells[i]))
+            except ValueError:
+                raise IdentificationError(
+                    f"column {header[i]}: {cells[i]!r} is not a number", f"{path}:{line_no}"
+                ) from None
         if not all(math.isfinite(v) for v in values):
             raise IdentificationError("values must be finite", f"{path}:{line_no}")
         data.append(values)
@@ -280,11 +299,3 @@ def read_poses(path: str | Path) -> Poses:
         return Poses(R=R, wrench=wrench)
     q = arr[:, :6]
     return Poses(R=sensor_orientations(q), wrench=wrench, q=q)
-
-
-def _is_float(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True

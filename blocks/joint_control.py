@@ -1,0 +1,185 @@
+"""Adaptive backstepping control of one hydraulic joint, seed (1.8)-(1.9).
+
+The joint model the design rests on is (1.6)-(1.7):
+    m w' + g + c w + Fc sgn(w) = tau_ext + tauI,    tauI' = Q u - P w - L tauI,
+with tau_ext = J_i^T A^T fs the torque of the sensed payload wrench on the joint (the seed's
+J_i^T fs). Sign note: (1.8) as printed adds +J_i^T fs to tauId; cancelling (1.6)'s +J_i^T fs on
+the right-hand side needs -tau_ext, which is what AdaptiveVelocityLoop uses (the seed's Chapter 3
+lists this "direct compensation of external force-moments" as not yet done; here it is switched by
+the ``compensate`` input). Caution, measured on the simulated Titan II: tau_ext carries the
+payload's inertial reaction J^T Mp J q'', so subtracting it feeds the joint acceleration back
+positively through the torque loop's lag; where the payload's reflected inertia exceeds the joint's
+own (pitch, yaw, wrist) the loop goes unstable. Leave ``compensate`` off and feed the payload's
+weight forward through ManipulatorGravity(payload_mass) into ``tau_g`` instead.
+
+Both loops run at the diagram step h: estimates are states updated by forward Euler of the
+adaptation laws, theta_{k+1} = clip(theta_k + h theta', theta_min, theta_max) (projection onto the
+box; the torque loop's lower bound keeps the Q estimate >= Q_min > 0). Switch inputs are numbers:
+> 0.5 is on. Default gains suit a large joint (inertia ~20 kg m^2, Q ~ 6e4); the diagrams set
+them per joint. ``enable`` off: u = 0 and the estimates are frozen; ``adapt`` off: estimates frozen.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from .core import Block, BlockError, Context, Param, Port, Signals, State
+from .math import as_casadi
+
+
+def switch_on(value: Any) -> Any:
+    return value > 0.5
+
+
+def adapted(theta: Any, rate: Any, h: float, active: Any, lo: Any, hi: Any) -> Any:
+    """One Euler step of an adaptation law, taken only when ``active``, projected onto [lo, hi]."""
+    return ca.fmin(ca.fmax(theta + ca.if_else(active, h * rate, 0 * rate), lo), hi)
+
+
+def _check_box(block: Block, lo: str, hi: str, start: str) -> None:
+    lo_v, hi_v, x0 = (np.asarray(block.p[n], float) for n in (lo, hi, start))
+    if np.any(lo_v > hi_v) or np.any(x0 < lo_v) or np.any(x0 > hi_v):
+        raise BlockError(f"{type(block).__name__}: need {lo} <= {start} <= {hi} elementwise")
+
+
+def switch_port(what: str) -> Port:
+    return Port(1, description=f"switch: > 0.5 {what}")
+
+
+class AdaptiveVelocityLoop(Block):
+    """Step 1 of the backstepping, (1.8): the desired actuator torque
+
+        tauId = m^ wd' + c^ wd + g^ + tau_g + Fc^ tanh(b w) - s tau_ext - K1 (w - wd)
+
+    with the adaptation laws m^' = -lm wd' e, c^' = -lc wd e, Fc^' = -lF tanh(b w) e, g^' = -lg e,
+    e = w - wd (sgn(w) replaced by tanh(b w), 100 < b < 400, as after (1.9)).
+
+    ``wd_dot`` is an input: connect a FilteredDerivative of wd, or an analytic value.
+    ``tau_g`` is a feed-forward torque, the manipulator gravity model of Chapter 3 (g^ then adapts
+    only the residual; connect 0 to leave it out). s = 1 when the ``compensate`` switch is on.
+    K1 is scheduled on the desired speed (Chapter 3: "a function of desired velocity"):
+    K1 = K1_min + (K1_max - K1_min) exp(-|wd| / w_K1): high gain at low speed, where friction
+    dominates, lower gain at speed, where payload and actuator flexibility would make it ring.
+    Estimates (output ``estimates``) = [m, c, Fc, g].
+    """
+
+    inputs = {
+        "wd": Port(1, unit="rad/s", description="desired joint rate"),
+        "wd_dot": Port(1, unit="rad/s^2", description="desired joint acceleration"),
+        "w": Port(1, unit="rad/s", description="measured joint rate"),
+        "tau_ext": Port(1, unit="N m", description="J_i^T A^T (fs - f0), payload torque on the joint"),
+        "tau_g": Port(1, unit="N m", description="gravity-model feed-forward"),
+        "enable": switch_port("joint enabled"),
+        "adapt": switch_port("adaptation on"),
+        "compensate": switch_port("subtract tau_ext (direct compensation)"),
+    }
+    outputs = {
+        "tauId": Port(1, feedthrough=("wd", "wd_dot", "w", "tau_ext", "tau_g", "compensate"), unit="N m"),
+        "K1": Port(1, feedthrough=("wd",), unit="N m s/rad"),
+        "estimates": Port(4, description="[m, c, Fc, g] estimates"),
+    }
+    params = {
+        "K1_min": Param(
+            400.0, unit="N m s/rad", bounds=(0, None), tunable=True, description="K1 at high speed"
+        ),
+        "K1_max": Param(800.0, unit="N m s/rad", bounds=(0, None), tunable=True, description="K1 at rest"),
+        "w_K1": Param(0.05, unit="rad/s", bounds=(1e-6, None), tunable=True, description="speed scale of K1"),
+        "b": Param(200.0, bounds=(100, 400), tunable=True, description="tanh(b w) for sgn(w)"),
+        "lm": Param(500.0, bounds=(0, None), tunable=True, description="adaptation gain of m"),
+        "lc": Param(5000.0, bounds=(0, None), tunable=True, description="adaptation gain of c"),
+        "lF": Param(2e4, bounds=(0, None), tunable=True, description="adaptation gain of Fc"),
+        "lg": Param(2e4, bounds=(0, None), tunable=True, description="adaptation gain of g"),
+        "theta0": Param(np.array([10.0, 100.0, 50.0, 0.0]), shape=(4,), description="initial [m, c, Fc, g]"),
+        "theta_min": Param(
+            np.array([0.0, 0.0, 0.0, -5000.0]), shape=(4,), description="projection lower bounds"
+        ),
+        "theta_max": Param(
+            np.array([1000.0, 1e4, 5000.0, 5000.0]), shape=(4,), description="projection upper bounds"
+        ),
+    }
+    states = {"theta": State(4, initial="theta0")}
+
+    def setup(self) -> None:
+        _check_box(self, "theta_min", "theta_max", "theta0")
+
+    def gain(self, u: Signals, p: Signals) -> Any:
+        return p.K1_min + (p.K1_max - p.K1_min) * ca.exp(-ca.fabs(u.wd) / p.w_K1)
+
+    def output(self, ctx: Context, x: Signals, u: Signals, p: Signals) -> dict[str, Any]:
+        m, c, Fc, g = (x.theta[i] for i in range(4))
+        K1 = self.gain(u, p)
+        comp = ca.if_else(switch_on(u.compensate), u.tau_ext, 0)
+        tau = m * u.wd_dot + c * u.wd + g + u.tau_g + Fc * ca.tanh(p.b * u.w) - comp - K1 * (u.w - u.wd)
+        return {"tauId": tau, "K1": K1, "estimates": x.theta}
+
+    def update(self, ctx: Context, x: Signals, u: Signals, p: Signals) -> dict[str, Any]:
+        e = u.w - u.wd
+        rate = ca.vertcat(-p.lm * u.wd_dot * e, -p.lc * u.wd * e, -p.lF * ca.tanh(p.b * u.w) * e, -p.lg * e)
+        active = ca.logic_and(switch_on(u.enable), switch_on(u.adapt))
+        return {
+            "theta": adapted(x.theta, rate, ctx.h, active, as_casadi(p.theta_min), as_casadi(p.theta_max))
+        }
+
+
+class AdaptiveTorqueLoop(Block):
+    """Step 2 of the backstepping, (1.9): the valve command
+
+        u = sat(Q^-1 (P^ w + L^ tauI - K2 (tauI - tauId) + tauId'), u_max)
+
+    with Q^' = lQ u eps, P^' = -lP w eps, L^' = -lL tauI eps, eps = tauI - tauId; Q^ is kept
+    >= Q_min > 0 by projection, so the division is always defined. ``tauId_dot`` is an input: the
+    seed's filtered derivative a s / (s + a) tauId with 2 pi < a < 4 pi (a FilteredDerivative block).
+    The adaptation uses the saturated u, the command the valve receives. Estimates = [Q, P, L].
+    """
+
+    inputs = {
+        "tauId": Port(1, unit="N m", description="desired actuator torque"),
+        "tauId_dot": Port(1, unit="N m/s", description="its (filtered) derivative"),
+        "tauI": Port(1, unit="N m", description="measured actuator torque"),
+        "w": Port(1, unit="rad/s", description="measured joint rate"),
+        "enable": switch_port("joint enabled"),
+        "adapt": switch_port("adaptation on"),
+    }
+    outputs = {
+        "u": Port(1, feedthrough=("tauId", "tauId_dot", "tauI", "w", "enable"), description="valve command"),
+        "estimates": Port(3, description="[Q, P, L] estimates"),
+    }
+    params = {
+        "K2": Param(150.0, unit="1/s", bounds=(0, None), tunable=True, description="torque-loop gain"),
+        "lQ": Param(5e3, bounds=(0, None), tunable=True, description="adaptation gain of Q"),
+        "lP": Param(3e3, bounds=(0, None), tunable=True, description="adaptation gain of P"),
+        "lL": Param(3e-4, bounds=(0, None), tunable=True, description="adaptation gain of L"),
+        "u_max": Param(1.0, bounds=(0, None), tunable=True, description="valve command limit"),
+        "theta0": Param(np.array([5e4, 5e4, 20.0]), shape=(3,), description="initial [Q, P, L]"),
+        "theta_min": Param(
+            np.array([1e3, 0.0, 0.0]), shape=(3,), description="lower bounds, Q_min > 0 first"
+        ),
+        "theta_max": Param(np.array([1e6, 1e6, 1e3]), shape=(3,), description="upper bounds"),
+    }
+    states = {"theta": State(3, initial="theta0")}
+
+    def setup(self) -> None:
+        _check_box(self, "theta_min", "theta_max", "theta0")
+        if float(np.asarray(self.p["theta_min"])[0]) <= 0:
+            raise BlockError("AdaptiveTorqueLoop: theta_min[0] (Q_min) must be > 0, the guard on Q^")
+
+    def command(self, x: Signals, u: Signals, p: Signals) -> Any:
+        Q, P, L = (x.theta[i] for i in range(3))
+        raw = (P * u.w + L * u.tauI - p.K2 * (u.tauI - u.tauId) + u.tauId_dot) / Q
+        limited = ca.fmin(ca.fmax(raw, -p.u_max), p.u_max)
+        return ca.if_else(switch_on(u.enable), limited, 0)
+
+    def output(self, ctx: Context, x: Signals, u: Signals, p: Signals) -> dict[str, Any]:
+        return {"u": self.command(x, u, p), "estimates": x.theta}
+
+    def update(self, ctx: Context, x: Signals, u: Signals, p: Signals) -> dict[str, Any]:
+        eps = u.tauI - u.tauId
+        cmd = self.command(x, u, p)
+        rate = ca.vertcat(p.lQ * cmd * eps, -p.lP * u.w * eps, -p.lL * u.tauI * eps)
+        active = ca.logic_and(switch_on(u.enable), switch_on(u.adapt))
+        return {
+            "theta": adapted(x.theta, rate, ctx.h, active, as_casadi(p.theta_min), as_casadi(p.theta_max))
+        }
