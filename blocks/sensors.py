@@ -17,7 +17,7 @@ import numpy as np
 
 from .core import ANY_SHAPE, Block, BlockError, Context, Param, Port, Signals, State
 from .math import as_casadi, check_sizes, int_value
-from .sources import LCG_MODULUS, _lcg, noise_start
+from .sources import LCG_MODULUS, lcg_next, noise_start
 
 
 def seed_param() -> Param:
@@ -34,7 +34,7 @@ def generator_start(block: Block, width: int, stream: int = 0) -> np.ndarray:
 
 def uniform(x: Any) -> tuple[Any, Any]:
     """(u in (0, 1), next state) from a generator state."""
-    x1 = _lcg(x)
+    x1 = lcg_next(x)
     return x1 / LCG_MODULUS, x1
 
 

@@ -239,7 +239,8 @@ LCG_MODULUS = 2147483647.0  # 2^31 - 1, Park and Miller's minimal standard gener
 LCG_MULTIPLIER = 16807.0  # 16807 * (2^31 - 2) < 2^53: the products and fmod are exact in doubles
 
 
-def _lcg(x: Any) -> Any:
+def lcg_next(x: Any) -> Any:
+    """One draw of the Park-Miller minimal standard generator, exact in doubles."""
     return ca.fmod(LCG_MULTIPLIER * x, LCG_MODULUS)
 
 
@@ -289,10 +290,10 @@ class Noise(_TimeSignal):
         return {"generator": self.start}
 
     def output(self, ctx: Context, x: Signals, u: Signals, p: Signals) -> dict[str, Any]:
-        x1 = _lcg(x.generator)
-        x2 = _lcg(x1)
+        x1 = lcg_next(x.generator)
+        x2 = lcg_next(x1)
         z = ca.sqrt(-2 * ca.log(x1 / LCG_MODULUS)) * ca.cos(2 * math.pi * (x2 / LCG_MODULUS))
         return {"y": as_casadi(p.mean) + as_casadi(p.stddev) * z}
 
     def update(self, ctx: Context, x: Signals, u: Signals, p: Signals) -> dict[str, Any]:
-        return {"generator": _lcg(_lcg(x.generator))}
+        return {"generator": lcg_next(lcg_next(x.generator))}
