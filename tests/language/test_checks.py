@@ -74,8 +74,13 @@ def test_unknown_port(write):
     assert f"{p}:8:5: error: block 'g' (Gain) has no input 'x'; its inputs: u" in errs
 
 
+def wide_input(write, connection: str = "u -> g.u"):
+    """GOOD with a 3-wide input u and the given first connection."""
+    return write("w.yaml", GOOD.replace("inputs: {u: 1}", "inputs: {u: 3}").replace("u -> g.u", connection))
+
+
 def test_width_mismatch(write):
-    p = write("w.yaml", GOOD.replace("inputs: {u: 1}", "inputs: {u: 3}"))
+    p = wide_input(write)
     assert only_error(p) == (
         f"{p}:8:5: error: width mismatch: u has width 3 but g.u has width 1; "
         "select elements with [a:b] or fix the port widths"
@@ -83,12 +88,12 @@ def test_width_mismatch(write):
 
 
 def test_element_selection_fixes_width(write):
-    p = write("w.yaml", GOOD.replace("inputs: {u: 1}", "inputs: {u: 3}").replace("u -> g.u", "u[2] -> g.u"))
+    p = wide_input(write, "u[2] -> g.u")
     assert errors(p) == []
 
 
 def test_selection_out_of_range(write):
-    p = write("w.yaml", GOOD.replace("inputs: {u: 1}", "inputs: {u: 3}").replace("u -> g.u", "u[3] -> g.u"))
+    p = wide_input(write, "u[3] -> g.u")
     assert only_error(p) == f"{p}:8:5: error: element 3 in 'u[3]' is out of range for width 3 (indices 0..2)"
 
 

@@ -157,65 +157,41 @@ def test_feedthrough_dependencies(diagrams):
     assert hier.dependencies == {"y": [], "taps": [], "first": []}
 
 
+USER_BLOCK = """
+from zerog_fmu.blocks.core import Block, Port
+
+
+class {name}(Block):
+    inputs = {{"u": 1}}
+    outputs = {{"y": Port(1, feedthrough={feedthrough})}}
+
+    def output(self, ctx, x, u, p):
+        return {{"y": 2 * u.u}}
+"""
+
+ONE_BLOCK = """
+diagram: user
+step: 1 ms
+block_paths: [myblocks]
+inputs: {{u: 1}}
+outputs: {{y: 1}}
+blocks:
+  t: {{type: {name}}}
+connections: [u -> t.u, t.y -> y]
+"""
+
+
+def user_diagram(write, name: str, feedthrough: bool):
+    write(f"myblocks/{name.lower()}.py", USER_BLOCK.format(name=name, feedthrough=feedthrough))
+    return write("user.yaml", ONE_BLOCK.format(name=name))
+
+
 def test_user_block_folder(write):
-    write(
-        "myblocks/twice.py",
-        '''
-        from zerog_fmu.blocks.core import Block, Port
-
-        class Twice(Block):
-            """y = 2 u"""
-            inputs = {"u": 1}
-            outputs = {"y": Port(1, feedthrough=True)}
-
-            def output(self, ctx, x, u, p):
-                return {"y": 2 * u.u}
-        ''',
-    )
-    p = write(
-        "user.yaml",
-        """
-        diagram: user
-        step: 1 ms
-        block_paths: [myblocks]
-        inputs: {u: 1}
-        outputs: {y: 1}
-        blocks:
-          t: {type: Twice}
-        connections: [u -> t.u, t.y -> y]
-        """,
-    )
-    m = compile_diagram(p)
+    m = compile_diagram(user_diagram(write, "Twice", feedthrough=True))
     assert m.dependencies == {"y": ["u"]}
     assert simulate_model(m, 0.002, inputs={"u": 3.0})["y"].tolist() == [6.0, 6.0, 6.0]
 
 
 def test_block_declaring_no_feedthrough_but_using_input_is_caught(write):
-    write(
-        "liar/liar.py",
-        """
-        from zerog_fmu.blocks.core import Block, Port
-
-        class Liar(Block):
-            inputs = {"u": 1}
-            outputs = {"y": Port(1, feedthrough=False)}
-
-            def output(self, ctx, x, u, p):
-                return {"y": u.u}
-        """,
-    )
-    p = write(
-        "l.yaml",
-        """
-        diagram: l
-        step: 1 ms
-        block_paths: [liar]
-        inputs: {u: 1}
-        outputs: {y: 1}
-        blocks:
-          b: {type: Liar}
-        connections: [u -> b.u, b.y -> y]
-        """,
-    )
     with pytest.raises(DiagramError, match="declares no feed-through"):
-        compile_diagram(p)
+        compile_diagram(user_diagram(write, "Liar", feedthrough=False))
