@@ -203,10 +203,10 @@ def reference_noise(start: int, steps: int, mean: float, stddev: float) -> np.nd
 
 def test_park_miller_generator_reaches_the_published_check_value():
     # Park & Miller (1988): from x = 1, the 10000th value is 1043618065.
-    from zerog_fmu.blocks.sources import _lcg
+    from zerog_fmu.blocks.sources import lcg_next
 
     s = ca.SX.sym("s")
-    step = ca.Function("lcg", [s], [_lcg(s)])
+    step = ca.Function("lcg", [s], [lcg_next(s)])
     x = 1.0
     for _ in range(10000):
         x = float(step(x))
