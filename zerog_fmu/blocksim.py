@@ -107,10 +107,10 @@ def simulate_block(
     out = {n: np.zeros((steps, w)) for n, w in block.out_width.items()}
     for i in range(steps):
         yv, xv = f(x, input_row(i), pnum, float(i))
-        yv = np.asarray(yv).reshape(-1)
+        yflat = np.asarray(yv, dtype=float).reshape(-1)
         j = 0
         for n, w in block.out_width.items():
-            out[n][i] = yv[j : j + w]
+            out[n][i] = yflat[j : j + w]
             j += w
         x = np.asarray(xv).reshape(-1)
     out["t"] = np.arange(steps) * h

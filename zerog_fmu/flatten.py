@@ -558,12 +558,12 @@ class Flattener:
                 )
                 return None
             blk = self.blocks[target].block
-            ports = blk.out_width if as_source else blk.in_width
-            other = blk.in_width if as_source else blk.out_width
-            if ep.port not in ports:
-                self._unknown_port(loc, ep, spec.type, ports, other, as_source)
+            widths = blk.out_width if as_source else blk.in_width
+            if ep.port not in widths:
+                other_widths = blk.in_width if as_source else blk.out_width
+                self._unknown_port(loc, ep, spec.type, widths, other_widths, as_source)
                 return None
-            return [(("b", target, ep.port), ports[ep.port])]
+            return [(("b", target, ep.port), widths[ep.port])]
         # subsystem (single or array)
         inst_paths = target
         if ep.instance is not None:

@@ -215,7 +215,9 @@ def simulate_model(
     console does between two steps."""
     if not (stop_time >= 0 and math.isfinite(stop_time)):
         raise SimulationError(f"stop time must be a finite number >= 0, got {stop_time!r}")
-    inputs_map: Mapping[str, Any] | None = inputs.for_model(model) if isinstance(inputs, InputTable) else inputs
+    inputs_map: Mapping[str, Any] | None = (
+        inputs.for_model(model) if isinstance(inputs, InputTable) else inputs
+    )
     n_steps = int(round(stop_time / model.step))
     p = parameter_vector(model, params)
     schedule = sorted((int(k), dict(v)) for k, v in changes)
