@@ -136,7 +136,8 @@ def assemble(g: FlatGraph, diag: Diagnostics) -> Model | None:
 
     def driver(bi: int, ip: str) -> ca.SX:
         refs = g.drivers.get((bi, ip), [None] * g.blocks[bi].block.in_width[ip])
-        return ca.vertcat(*[element(r) for r in refs])
+        # dense: a structural zero (e.g. from a Constant 0) must not change the sparsity
+        return ca.densify(ca.vertcat(*[element(r) for r in refs]))
 
     for bi, op in order:
         blk = g.blocks[bi].block

@@ -195,3 +195,27 @@ def test_user_block_folder(write):
 def test_block_declaring_no_feedthrough_but_using_input_is_caught(write):
     with pytest.raises(DiagramError, match="declares no feed-through"):
         compile_diagram(user_diagram(write, "Liar", feedthrough=False))
+
+
+def test_structural_zero_driving_a_vector_input(write):
+    """A constant zero element makes a sparse vector; it must substitute like any other."""
+    p = write(
+        "zero.yaml",
+        """
+        diagram: zero
+        step: 1 ms
+        inputs: {u: 1}
+        outputs: {y: 3}
+        blocks:
+          z: {type: Constant, params: {value: [0, 0]}}
+          m: {type: Mux, params: {widths: [2, 1]}}
+          g: {type: Gain, params: {K: [[1, 0, 1], [0, 1, 0], [1, 1, 1]]}}
+        connections:
+          - z.y -> m.in0
+          - u -> m.in1
+          - m.y -> g.u
+          - g.y -> y
+        """,
+    )
+    r = simulate_model(compile_diagram(p), 0.001, inputs={"u": 2.0})
+    assert r["y"][0].tolist() == [2.0, 0.0, 2.0]

@@ -8,17 +8,15 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
 
 from zerog_fmu.diagnostics import DiagramError
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
+def add_model_arguments(parser: argparse.ArgumentParser) -> None:
+    """The arguments that pick and configure a diagram, shared by the commands that compile one."""
     parser.add_argument("diagram", help="diagram YAML file")
-    parser.add_argument("--stop-time", type=float, required=True, metavar="T", help="end time [s]")
     parser.add_argument("--step", type=float, metavar="H", help="override the diagram's fixed step [s]")
-    parser.add_argument(
-        "--input", metavar="CSV", help="inputs: a 'time' column and one column per input element"
-    )
     parser.add_argument(
         "--set",
         action="append",
@@ -27,6 +25,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="set a parameter (expression allowed, e.g. K1=2*pi or f0=[0,0,1]); repeatable",
     )
     parser.add_argument("--blocks", action="append", default=[], metavar="DIR", help="folder of user blocks")
+
+
+def model_from_args(args: argparse.Namespace) -> Any:
+    """Compile the diagram named by ``add_model_arguments``' options; raises DiagramError."""
+    from zerog_fmu.assemble import compile_diagram
+    from zerog_fmu.blocks import registry
+
+    for folder in args.blocks:
+        registry.load_folder(folder)
+    return compile_diagram(args.diagram, parse_assignments(args.set), step=args.step)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_model_arguments(parser)
+    parser.add_argument("--stop-time", type=float, required=True, metavar="T", help="end time [s]")
+    parser.add_argument(
+        "--input", metavar="CSV", help="inputs: a 'time' column and one column per input element"
+    )
     parser.add_argument("-o", "--output", required=True, metavar="OUT", help="output file, .csv or .mat")
     parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
 
@@ -43,15 +59,10 @@ def parse_assignments(items: list[str]) -> dict[str, str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from zerog_fmu.assemble import compile_diagram
-    from zerog_fmu.blocks import registry
     from zerog_fmu.simulate import InputTable, SimulationError, simulate_model
 
     try:
-        for folder in args.blocks:
-            registry.load_folder(folder)
-        overrides = parse_assignments(args.set)
-        model = compile_diagram(args.diagram, overrides, step=args.step)
+        model = model_from_args(args)
         inputs = InputTable(args.input) if args.input else None
         result = simulate_model(model, args.stop_time, inputs=inputs, progress=not args.quiet)
         path = result.write(args.output)

@@ -1,0 +1,1 @@
+"""Tests of the FMU export (issue 3)."""

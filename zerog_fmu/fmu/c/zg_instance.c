@@ -1,0 +1,805 @@
+/* zg_instance.c - the FMU instance shared by the FMI 2.0 and FMI 3.0 layers (zerog-fmu).
+ *
+ * Semantics (fixed step h, step index k, t = k h):
+ *     y_k = output(x_k, u_k, p, k)       computed on get, from the current values (feed-through)
+ *     x_{k+1} = update(x_k, u_k, p, k)   one model step; a communication step is n of them
+ *     x_0 = initial(p)                   at the end of initialization
+ *
+ * A refused call (wrong mode, unknown value reference, NULL pointer, non-finite or out-of-bounds
+ * value, fixed parameter after initialization) returns ZG_ERROR, logs why and changes nothing.
+ * Messages of status error are delivered even when debug logging is off (unless the importer
+ * switched their category off), so an importer always learns why a call failed.
+ */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "zg_instance.h"
+
+#if defined(__GNUC__) && !defined(_WIN32)
+#pragma GCC visibility push(hidden)
+#endif
+
+#define ZG_MAGIC 0x7a674655u /* "zgFU" */
+#define ZG_SNAPSHOT_MAGIC 0x7a675354u
+#define ZG_MAX_DIMS 8
+#define ZG_MESSAGE_SIZE 1024
+
+const char *const zg_category_names[ZG_NCATEGORIES] = {"logEvents", "logStatusWarning", "logStatusError", "logAll"};
+
+enum { ZG_F_INITIAL, ZG_F_OUTPUT, ZG_F_UPDATE };
+
+struct zg_snapshot {
+    unsigned int magic;
+    const zg_model *model;
+    int mode;
+    int x_valid;
+    long long k;
+    long long k_start;
+    double data[]; /* x, u, p */
+};
+
+/* ---- logging ------------------------------------------------------------------------------ */
+
+static void zg_vlog(zg_instance *inst, zg_status status, int category, const char *fmt, va_list ap) {
+    char message[ZG_MESSAGE_SIZE];
+    if (!inst || !inst->sink || !inst->category_on[category]) return;
+    if (!inst->logging_on && status < ZG_ERROR) return;
+    vsnprintf(message, sizeof message, fmt, ap);
+    message[sizeof message - 1] = '\0';
+    inst->sink(inst, status, zg_category_names[category], message);
+}
+
+void zg_log(zg_instance *inst, zg_status status, int category, const char *fmt, ...) {
+    va_list ap;
+    va_start(ap, fmt);
+    zg_vlog(inst, status, category, fmt, ap);
+    va_end(ap);
+}
+
+zg_status zg_error(zg_instance *inst, const char *fmt, ...) {
+    va_list ap;
+    va_start(ap, fmt);
+    zg_vlog(inst, ZG_ERROR, ZG_LOG_ERROR, fmt, ap);
+    va_end(ap);
+    return ZG_ERROR;
+}
+
+const char *zg_mode_name(int mode) {
+    switch (mode) {
+    case ZG_INSTANTIATED: return "the instantiated state";
+    case ZG_INITIALIZATION: return "initialization mode";
+    case ZG_STEP: return "step mode";
+    case ZG_EVENT: return "event mode";
+    case ZG_TERMINATED: return "the terminated state";
+    default: return "an unknown state";
+    }
+}
+
+int zg_allowed(zg_instance *inst, const char *fn, int modes) {
+    if (inst->mode & modes) return 1;
+    zg_error(inst, "%s: not allowed in %s", fn, zg_mode_name(inst->mode));
+    return 0;
+}
+
+/* A number as text, the same on every C library (non-finite values differ otherwise). */
+static const char *zg_number(double v, char *buf, size_t n) {
+    if (isnan(v)) return "nan";
+    if (isinf(v)) return v > 0 ? "inf" : "-inf";
+    snprintf(buf, n, "%g", v);
+    return buf;
+}
+
+/* The FMI 2.0 name of element e of v: name, or name[i] / name[i,j] (1-based, row-major). */
+static const char *zg_element_name(const zg_variable *v, int e, char *buf, size_t n) {
+    int idx[ZG_MAX_DIMS];
+    int d, rem = e;
+    size_t len;
+    if (v->ndims == 0 || v->ndims > ZG_MAX_DIMS) return v->name;
+    for (d = v->ndims - 1; d >= 0; --d) {
+        idx[d] = rem % v->dims[d];
+        rem /= v->dims[d];
+    }
+    len = (size_t)snprintf(buf, n, "%s[", v->name);
+    for (d = 0; d < v->ndims && len < n; ++d) len += (size_t)snprintf(buf + len, n - len, d ? ",%d" : "%d", idx[d] + 1);
+    if (len < n) snprintf(buf + len, n - len, "]");
+    return buf;
+}
+
+/* ---- instantiation ------------------------------------------------------------------------ */
+
+static void zg_load_defaults(zg_instance *inst) {
+    const zg_model *m = inst->model;
+    int i, e;
+    for (i = 0; i < m->nvars; ++i) {
+        const zg_variable *v = &m->vars[i];
+        double *dst = v->causality == ZG_INPUT ? inst->u : v->causality == ZG_PARAMETER ? inst->p : NULL;
+        if (!dst || !v->start) continue;
+        for (e = 0; e < v->size; ++e) dst[v->offset + e] = v->start[e];
+    }
+    memset(inst->x, 0, sizeof(double) * (size_t)(m->nx > 0 ? m->nx : 1));
+    inst->mode = ZG_INSTANTIATED;
+    inst->k = inst->k_start = 0;
+    inst->x_valid = inst->y_valid = 0;
+}
+
+static void *zg_array(zg_instance *inst, zg_int n, size_t size) {
+    return inst->alloc((size_t)(n > 0 ? n : 1), size);
+}
+
+static void zg_release_buffers(zg_instance *inst) {
+    void *buffers[11];
+    int i;
+    buffers[0] = inst->name;
+    buffers[1] = inst->x;
+    buffers[2] = inst->x_next;
+    buffers[3] = inst->u;
+    buffers[4] = inst->p;
+    buffers[5] = inst->y;
+    buffers[6] = (void *)inst->arg;
+    buffers[7] = inst->res;
+    buffers[8] = inst->iw;
+    buffers[9] = inst->w;
+    buffers[10] = inst->vr_index;
+    for (i = 0; i < 11; ++i)
+        if (buffers[i]) inst->dealloc(buffers[i]);
+}
+
+zg_instance *zg_new(const zg_model *model, const char *name, int scalar_vrs, int logging_on, zg_sink sink,
+                    void *importer_env, void (*importer_logger)(void), zg_calloc alloc, zg_dealloc dealloc) {
+    const zg_function *fns[3];
+    zg_int sz_arg = 0, sz_res = 0, sz_iw = 0, sz_w = 0;
+    zg_instance *inst;
+    int i;
+    if (!alloc || !dealloc) {
+        alloc = calloc;
+        dealloc = free;
+    }
+    inst = (zg_instance *)alloc(1, sizeof *inst);
+    if (!inst) return NULL;
+    inst->magic = ZG_MAGIC;
+    inst->model = model;
+    inst->scalar_vrs = scalar_vrs;
+    inst->logging_on = logging_on;
+    for (i = 0; i < ZG_NCATEGORIES; ++i) inst->category_on[i] = 1;
+    inst->sink = sink;
+    inst->importer_env = importer_env;
+    inst->importer_logger = importer_logger;
+    inst->alloc = alloc;
+    inst->dealloc = dealloc;
+    fns[ZG_F_INITIAL] = &model->initial;
+    fns[ZG_F_OUTPUT] = &model->output;
+    fns[ZG_F_UPDATE] = &model->update;
+    for (i = 0; i < 3; ++i) {
+        zg_int a = 0, r = 0, iw = 0, w = 0;
+        fns[i]->work(&a, &r, &iw, &w);
+        if (a > sz_arg) sz_arg = a;
+        if (r > sz_res) sz_res = r;
+        if (iw > sz_iw) sz_iw = iw;
+        if (w > sz_w) sz_w = w;
+    }
+    inst->name = (char *)alloc(strlen(name) + 1, 1);
+    inst->x = (double *)zg_array(inst, model->nx, sizeof(double));
+    inst->x_next = (double *)zg_array(inst, model->nx, sizeof(double));
+    inst->u = (double *)zg_array(inst, model->nu, sizeof(double));
+    inst->p = (double *)zg_array(inst, model->np, sizeof(double));
+    inst->y = (double *)zg_array(inst, model->ny, sizeof(double));
+    inst->arg = (const double **)zg_array(inst, sz_arg, sizeof(double *));
+    inst->res = (double **)zg_array(inst, sz_res, sizeof(double *));
+    inst->iw = (zg_int *)zg_array(inst, sz_iw, sizeof(zg_int));
+    inst->w = (double *)zg_array(inst, sz_w, sizeof(double));
+    if (model->nvars > 0) {
+        const zg_variable *last = &model->vars[model->nvars - 1];
+        inst->vr_count = last->vr + (unsigned int)last->size;
+    }
+    inst->vr_index = (int *)zg_array(inst, (zg_int)inst->vr_count, sizeof(int));
+    if (!inst->name || !inst->x || !inst->x_next || !inst->u || !inst->p || !inst->y || !inst->arg || !inst->res ||
+        !inst->iw || !inst->w || !inst->vr_index) {
+        zg_error(inst, "instantiate: out of memory");
+        zg_release_buffers(inst);
+        dealloc(inst);
+        return NULL;
+    }
+    strcpy(inst->name, name);
+    {
+        unsigned int r;
+        int v, e;
+        for (r = 0; r < inst->vr_count; ++r) inst->vr_index[r] = -1;
+        for (v = 0; v < model->nvars; ++v)
+            for (e = 0; e < model->vars[v].size; ++e) inst->vr_index[model->vars[v].vr + (unsigned int)e] = v;
+    }
+    for (i = 0; i < 3; ++i) {
+        fns[i]->incref();
+        inst->mem[i] = fns[i]->checkout();
+    }
+    zg_load_defaults(inst);
+    return inst;
+}
+
+void zg_free(zg_instance *inst) {
+    const zg_function *fns[3];
+    zg_dealloc dealloc = inst->dealloc;
+    int i;
+    fns[0] = &inst->model->initial;
+    fns[1] = &inst->model->output;
+    fns[2] = &inst->model->update;
+    for (i = 0; i < 3; ++i) {
+        fns[i]->release(inst->mem[i]);
+        fns[i]->decref();
+    }
+    zg_release_buffers(inst);
+    inst->magic = 0;
+    dealloc(inst);
+}
+
+zg_instance *zg_checked(void *handle) {
+    zg_instance *inst = (zg_instance *)handle;
+    if (!inst || inst->magic != ZG_MAGIC) return NULL;
+    return inst;
+}
+
+zg_status zg_set_logging(zg_instance *inst, const char *fn, int on, size_t n, const char *const categories[]) {
+    size_t i;
+    int c;
+    if (n == 0) {
+        inst->logging_on = on;
+        for (c = 0; c < ZG_NCATEGORIES; ++c) inst->category_on[c] = on || c == ZG_LOG_ERROR;
+        return ZG_OK;
+    }
+    if (!categories) return zg_error(inst, "%s: the array of categories is NULL", fn);
+    for (i = 0; i < n; ++i) {
+        for (c = 0; c < ZG_NCATEGORIES; ++c)
+            if (categories[i] && strcmp(categories[i], zg_category_names[c]) == 0) break;
+        if (c == ZG_NCATEGORIES)
+            return zg_error(inst, "%s: unknown log category \"%s\"; this FMU has logEvents, logStatusWarning, "
+                                  "logStatusError and logAll", fn, categories[i] ? categories[i] : "(NULL)");
+    }
+    for (i = 0; i < n; ++i)
+        for (c = 0; c < ZG_NCATEGORIES; ++c)
+            if (strcmp(categories[i], zg_category_names[c]) == 0) {
+                int all = c == ZG_LOG_ALL, d;
+                for (d = 0; d < ZG_NCATEGORIES; ++d)
+                    if (all || d == c) inst->category_on[d] = on;
+            }
+    if (on) inst->logging_on = 1;
+    return ZG_OK;
+}
+
+/* ---- evaluation --------------------------------------------------------------------------- */
+
+static int zg_eval(zg_instance *inst, int which, double *result) {
+    const zg_model *m = inst->model;
+    const zg_function *f = which == ZG_F_INITIAL ? &m->initial : which == ZG_F_OUTPUT ? &m->output : &m->update;
+    double k = (double)inst->k;
+    if (which == ZG_F_INITIAL) {
+        inst->arg[0] = inst->p;
+    } else {
+        inst->arg[0] = inst->x;
+        inst->arg[1] = inst->u;
+        inst->arg[2] = inst->p;
+        inst->arg[3] = &k;
+    }
+    inst->res[0] = result;
+    return f->eval(inst->arg, inst->res, inst->iw, inst->w, inst->mem[which]);
+}
+
+/* Index of the first non-finite value of v[0..n-1], or -1. */
+static int zg_first_nonfinite(const double *v, int n) {
+    int i;
+    for (i = 0; i < n; ++i)
+        if (!isfinite(v[i])) return i;
+    return -1;
+}
+
+static zg_status zg_nonfinite_state(zg_instance *inst, const char *fn, const double *x, int i, const char *what) {
+    char num[32];
+    return zg_error(inst, "%s: %s %s became %s at step %.0f", fn, what, inst->model->state_names[i],
+                    zg_number(x[i], num, sizeof num), (double)inst->k);
+}
+
+/* x = initial(p), when p changed since it was last computed (before the end of initialization). */
+static zg_status zg_ensure_initial_state(zg_instance *inst, const char *fn) {
+    int bad;
+    if (inst->x_valid) return ZG_OK;
+    if (zg_eval(inst, ZG_F_INITIAL, inst->x)) return zg_error(inst, "%s: the model's initial function failed", fn);
+    bad = zg_first_nonfinite(inst->x, inst->model->nx);
+    if (bad >= 0) return zg_nonfinite_state(inst, fn, inst->x, bad, "the initial state");
+    inst->x_valid = 1;
+    inst->y_valid = 0;
+    return ZG_OK;
+}
+
+/* y = output(x, u, p, k) for the current values. */
+static zg_status zg_ensure_outputs(zg_instance *inst, const char *fn) {
+    const zg_model *m = inst->model;
+    char name[256], num[32];
+    int i, e;
+    if (inst->y_valid) return ZG_OK;
+    if (inst->mode == ZG_INITIALIZATION && zg_ensure_initial_state(inst, fn) != ZG_OK) return ZG_ERROR;
+    if (zg_eval(inst, ZG_F_OUTPUT, inst->y))
+        return zg_error(inst, "%s: the model's output function failed at step %.0f", fn, (double)inst->k);
+    for (i = 0; i < m->nvars; ++i) {
+        const zg_variable *v = &m->vars[i];
+        if (v->causality != ZG_OUTPUT) continue;
+        e = zg_first_nonfinite(inst->y + v->offset, v->size);
+        if (e >= 0)
+            return zg_error(inst, "%s: output %s = %s is not finite at step %.0f", fn,
+                            zg_element_name(v, e, name, sizeof name),
+                            zg_number(inst->y[v->offset + e], num, sizeof num), (double)inst->k);
+    }
+    inst->y_valid = 1;
+    return ZG_OK;
+}
+
+/* ---- mode changes ------------------------------------------------------------------------- */
+
+double zg_time(const zg_instance *inst) {
+    return (double)inst->k * inst->model->step;
+}
+
+/* Tolerances, as fractions of the model step h: a communication step size or start time must be a
+ * whole number of steps to a millionth of a step; the importer's time may drift further from
+ * k h (importers that add up t += h lose about k * 1e-16 t), up to a thousandth of a step. */
+#define ZG_STEP_TOLERANCE 1e-6
+#define ZG_TIME_TOLERANCE 1e-3
+
+static int zg_close(double a, double b, double h, double tolerance) {
+    return fabs(a - b) <= tolerance * h;
+}
+
+zg_status zg_set_start_time(zg_instance *inst, const char *fn, double start_time) {
+    double h = inst->model->step, n;
+    char num[32];
+    if (!isfinite(start_time)) return zg_error(inst, "%s: startTime must be finite, got %s", fn,
+                                               zg_number(start_time, num, sizeof num));
+    n = floor(start_time / h + 0.5);
+    if (!zg_close(start_time, n * h, h, ZG_STEP_TOLERANCE))
+        return zg_error(inst, "%s: startTime %.17g is not a whole number of model steps of %g s", fn, start_time, h);
+    inst->k_start = inst->k = (long long)n;
+    return ZG_OK;
+}
+
+zg_status zg_enter_initialization(zg_instance *inst, const char *fn) {
+    if (!zg_allowed(inst, fn, ZG_INSTANTIATED)) return ZG_ERROR;
+    inst->mode = ZG_INITIALIZATION;
+    inst->k = inst->k_start;
+    inst->x_valid = inst->y_valid = 0;
+    zg_log(inst, ZG_OK, ZG_LOG_EVENTS, "%s: initialization mode at t = %g", fn, zg_time(inst));
+    return ZG_OK;
+}
+
+zg_status zg_exit_initialization(zg_instance *inst, const char *fn) {
+    if (!zg_allowed(inst, fn, ZG_INITIALIZATION)) return ZG_ERROR;
+    if (zg_ensure_initial_state(inst, fn) != ZG_OK) return ZG_ERROR;
+    inst->mode = inst->event_mode_used ? ZG_EVENT : ZG_STEP;
+    inst->y_valid = 0;
+    zg_log(inst, ZG_OK, ZG_LOG_EVENTS, "%s: %s at t = %g", fn, zg_mode_name(inst->mode), zg_time(inst));
+    return ZG_OK;
+}
+
+zg_status zg_terminate(zg_instance *inst, const char *fn) {
+    if (!zg_allowed(inst, fn, ZG_STEP | ZG_EVENT)) return ZG_ERROR;
+    inst->mode = ZG_TERMINATED;
+    zg_log(inst, ZG_OK, ZG_LOG_EVENTS, "%s: terminated at t = %g", fn, zg_time(inst));
+    return ZG_OK;
+}
+
+zg_status zg_reset(zg_instance *inst, const char *fn) {
+    zg_load_defaults(inst);
+    zg_log(inst, ZG_OK, ZG_LOG_EVENTS, "%s: back to the instantiated state with default values", fn);
+    return ZG_OK;
+}
+
+/* ---- getting and setting values ----------------------------------------------------------- */
+
+typedef struct {
+    const zg_variable *var;
+    int first; /* first element addressed */
+    int count; /* number of elements addressed */
+} zg_ref;
+
+/* The variable whose value references include vr, or NULL (a direct table lookup). */
+static const zg_variable *zg_containing(const zg_instance *inst, unsigned int vr) {
+    int v = vr < inst->vr_count ? inst->vr_index[vr] : -1;
+    return v < 0 ? NULL : &inst->model->vars[v];
+}
+
+const zg_variable *zg_variable_of(const zg_instance *inst, unsigned int vr) {
+    const zg_variable *v = zg_containing(inst, vr);
+    if (v && !inst->scalar_vrs && v->vr != vr) return NULL;
+    return v;
+}
+
+const zg_dependency *zg_dependencies_of(const zg_instance *inst, unsigned int output_vr) {
+    int i;
+    for (i = 0; i < inst->model->ndeps; ++i)
+        if (inst->model->deps[i].output_vr == output_vr) return &inst->model->deps[i];
+    return NULL;
+}
+
+static int zg_resolve(zg_instance *inst, const char *fn, unsigned int vr, zg_ref *ref) {
+    const zg_variable *v = zg_containing(inst, vr);
+    if (!v) {
+        zg_error(inst, "%s: unknown value reference %u", fn, vr);
+        return 0;
+    }
+    ref->var = v;
+    if (inst->scalar_vrs) {
+        ref->first = (int)(vr - v->vr);
+        ref->count = 1;
+    } else if (vr != v->vr) {
+        zg_error(inst, "%s: unknown value reference %u (the array %s has value reference %u)", fn, vr, v->name, v->vr);
+        return 0;
+    } else {
+        ref->first = 0;
+        ref->count = v->size;
+    }
+    return 1;
+}
+
+static double *zg_storage(zg_instance *inst, const zg_variable *v) {
+    switch (v->causality) {
+    case ZG_INPUT: return inst->u + v->offset;
+    case ZG_OUTPUT: return inst->y + v->offset;
+    case ZG_PARAMETER: return inst->p + v->offset;
+    default: return NULL;
+    }
+}
+
+/* Resolves all value references and counts the values they hold; 0 after logging on failure. */
+static int zg_count_values(zg_instance *inst, const char *fn, const unsigned int vrs[], size_t nvr,
+                           size_t nvalues, int *needs_outputs) {
+    size_t i, total = 0;
+    zg_ref ref;
+    for (i = 0; i < nvr; ++i) {
+        if (!zg_resolve(inst, fn, vrs[i], &ref)) return 0;
+        total += (size_t)ref.count;
+        if (ref.var->causality == ZG_OUTPUT) *needs_outputs = 1;
+    }
+    if (!inst->scalar_vrs && total != nvalues) {
+        zg_error(inst, "%s: nValues is %lu, but the value references hold %lu values", fn, (unsigned long)nvalues,
+                 (unsigned long)total);
+        return 0;
+    }
+    return 1;
+}
+
+static int zg_check_pointers(zg_instance *inst, const char *fn, size_t nvr, const void *vrs, const void *values) {
+    if (nvr == 0) return 1;
+    if (!vrs) {
+        zg_error(inst, "%s: the array of value references is NULL", fn);
+        return 0;
+    }
+    if (!values) {
+        zg_error(inst, "%s: the array of values is NULL", fn);
+        return 0;
+    }
+    return 1;
+}
+
+zg_status zg_get_float64(zg_instance *inst, const char *fn, const unsigned int vrs[], size_t nvr, double values[],
+                         size_t nvalues) {
+    zg_status status = ZG_OK;
+    int needs_outputs = 0, e;
+    size_t i, j = 0;
+    zg_ref ref;
+    if (!zg_allowed(inst, fn, ZG_INITIALIZATION | ZG_STEP | ZG_EVENT | ZG_TERMINATED)) return ZG_ERROR;
+    if (!zg_check_pointers(inst, fn, nvr, vrs, values)) return ZG_ERROR;
+    if (!zg_count_values(inst, fn, vrs, nvr, nvalues, &needs_outputs)) return ZG_ERROR;
+    if (needs_outputs) status = zg_ensure_outputs(inst, fn);
+    for (i = 0; i < nvr; ++i) {
+        const double *src;
+        zg_resolve(inst, fn, vrs[i], &ref);
+        if (ref.var->causality == ZG_INDEPENDENT) {
+            values[j++] = zg_time(inst);
+            continue;
+        }
+        src = zg_storage(inst, ref.var) + ref.first;
+        for (e = 0; e < ref.count; ++e) values[j++] = src[e];
+    }
+    return status;
+}
+
+/* The name of what ref addresses: an element (FMI 2.0) or the whole variable (FMI 3.0). */
+static const char *zg_ref_name(const zg_instance *inst, const zg_ref *ref, char *buf, size_t n) {
+    return inst->scalar_vrs ? zg_element_name(ref->var, ref->first, buf, n) : ref->var->name;
+}
+
+/* Why the variable of ref may not be set now, logged; 1 when it may. */
+static int zg_settable(zg_instance *inst, const char *fn, const zg_ref *ref) {
+    const zg_variable *v = ref->var;
+    char buf[256];
+    if (v->causality == ZG_INDEPENDENT) {
+        zg_error(inst, "%s: %s is the independent variable; it cannot be set", fn, zg_ref_name(inst, ref, buf, sizeof buf));
+        return 0;
+    }
+    if (v->causality == ZG_OUTPUT) {
+        zg_error(inst, "%s: %s is an output; it cannot be set", fn, zg_ref_name(inst, ref, buf, sizeof buf));
+        return 0;
+    }
+    if (v->causality == ZG_PARAMETER && v->variability == ZG_FIXED && (inst->mode & (ZG_STEP | ZG_EVENT))) {
+        zg_error(inst, "%s: %s is a fixed parameter; it can be set only before the end of initialization", fn,
+                 zg_ref_name(inst, ref, buf, sizeof buf));
+        return 0;
+    }
+    return 1;
+}
+
+/* Why value may not be element e of v, logged; 1 when it may (finite and within the bounds). */
+static int zg_acceptable(zg_instance *inst, const char *fn, const zg_variable *v, int e, double value) {
+    char name[256], num[32], lim[32];
+    if (!isfinite(value)) {
+        zg_error(inst, "%s: %s must be finite, got %s", fn, zg_element_name(v, e, name, sizeof name),
+                 zg_number(value, num, sizeof num));
+        return 0;
+    }
+    if (v->min && value < v->min[e]) {
+        zg_error(inst, "%s: %s = %s is below its minimum %s", fn, zg_element_name(v, e, name, sizeof name),
+                 zg_number(value, num, sizeof num), zg_number(v->min[e], lim, sizeof lim));
+        return 0;
+    }
+    if (v->max && value > v->max[e]) {
+        zg_error(inst, "%s: %s = %s is above its maximum %s", fn, zg_element_name(v, e, name, sizeof name),
+                 zg_number(value, num, sizeof num), zg_number(v->max[e], lim, sizeof lim));
+        return 0;
+    }
+    return 1;
+}
+
+zg_status zg_set_float64(zg_instance *inst, const char *fn, const unsigned int vrs[], size_t nvr,
+                         const double values[], size_t nvalues) {
+    int needs_outputs = 0, e, pass;
+    size_t i, j;
+    zg_ref ref;
+    if (!zg_allowed(inst, fn, ZG_INSTANTIATED | ZG_INITIALIZATION | ZG_STEP | ZG_EVENT)) return ZG_ERROR;
+    if (!zg_check_pointers(inst, fn, nvr, vrs, values)) return ZG_ERROR;
+    if (!zg_count_values(inst, fn, vrs, nvr, nvalues, &needs_outputs)) return ZG_ERROR;
+    /* pass 0 checks every value, pass 1 assigns them: a refused call changes nothing */
+    for (pass = 0; pass < 2; ++pass) {
+        for (i = 0, j = 0; i < nvr; ++i) {
+            zg_resolve(inst, fn, vrs[i], &ref);
+            if (pass == 0) {
+                if (!zg_settable(inst, fn, &ref)) return ZG_ERROR;
+                for (e = 0; e < ref.count; ++e)
+                    if (!zg_acceptable(inst, fn, ref.var, ref.first + e, values[j + (size_t)e])) return ZG_ERROR;
+            } else {
+                double *dst = zg_storage(inst, ref.var) + ref.first;
+                for (e = 0; e < ref.count; ++e) dst[e] = values[j + (size_t)e];
+                if (ref.var->causality == ZG_PARAMETER && (inst->mode & (ZG_INSTANTIATED | ZG_INITIALIZATION)))
+                    inst->x_valid = 0;
+            }
+            j += (size_t)ref.count;
+        }
+    }
+    inst->y_valid = 0;
+    return ZG_OK;
+}
+
+zg_status zg_no_variables(zg_instance *inst, const char *fn, const char *type, const unsigned int vrs[], size_t nvr,
+                          int modes) {
+    const zg_variable *v;
+    if (!zg_allowed(inst, fn, modes)) return ZG_ERROR;
+    if (nvr == 0) return ZG_OK;
+    if (!vrs) return zg_error(inst, "%s: the array of value references is NULL", fn);
+    v = zg_containing(inst, vrs[0]);
+    if (v)
+        return zg_error(inst, "%s: value reference %u (%s) is a %s variable, not %s", fn, vrs[0], v->name,
+                        inst->scalar_vrs ? "Real" : "Float64", type);
+    return zg_error(inst, "%s: unknown value reference %u (this FMU has no %s variables)", fn, vrs[0], type);
+}
+
+zg_status zg_unsupported(zg_instance *inst, const char *fn, const char *why) {
+    return zg_error(inst, "%s: not supported: %s", fn, why);
+}
+
+/* ---- stepping ----------------------------------------------------------------------------- */
+
+zg_status zg_do_step(zg_instance *inst, const char *fn, double t, double h_comm, double *t_reached) {
+    const zg_model *m = inst->model;
+    double h = m->step, n, now = zg_time(inst);
+    char num[32];
+    long long i;
+    int bad;
+    if (!zg_allowed(inst, fn, ZG_STEP)) return ZG_ERROR;
+    if (!isfinite(h_comm) || h_comm <= 0)
+        return zg_error(inst, "%s: communicationStepSize must be positive, got %s", fn,
+                        zg_number(h_comm, num, sizeof num));
+    n = floor(h_comm / h + 0.5);
+    if (n < 1 || !zg_close(h_comm, n * h, h, ZG_STEP_TOLERANCE))
+        return zg_error(inst, "%s: communicationStepSize %.17g is not a whole number of model steps of %g s", fn,
+                        h_comm, h);
+    if (!isfinite(t) || !zg_close(t, now, h, ZG_TIME_TOLERANCE))
+        return zg_error(inst, "%s: currentCommunicationPoint %.17g is not the FMU's time %.17g (step %.0f)", fn, t, now,
+                        (double)inst->k);
+    for (i = 0; i < (long long)n; ++i) {
+        double *swap;
+        if (zg_eval(inst, ZG_F_UPDATE, inst->x_next))
+            return zg_error(inst, "%s: the model's update function failed at step %.0f", fn, (double)inst->k);
+        bad = zg_first_nonfinite(inst->x_next, m->nx);
+        if (bad >= 0) {
+            if (t_reached) *t_reached = zg_time(inst);
+            return zg_nonfinite_state(inst, fn, inst->x_next, bad, "the state");
+        }
+        swap = inst->x;
+        inst->x = inst->x_next;
+        inst->x_next = swap;
+        inst->k += 1;
+        inst->y_valid = 0;
+    }
+    if (t_reached) *t_reached = zg_time(inst);
+    return ZG_OK;
+}
+
+/* ---- FMU state ---------------------------------------------------------------------------- */
+
+static size_t zg_snapshot_values(const zg_model *m) {
+    return (size_t)(m->nx + m->nu + m->np);
+}
+
+static int zg_snapshot_ok(zg_instance *inst, const char *fn, const zg_snapshot *s) {
+    if (!s) {
+        zg_error(inst, "%s: the FMU state is NULL", fn);
+        return 0;
+    }
+    if (s->magic != ZG_SNAPSHOT_MAGIC || s->model != inst->model) {
+        zg_error(inst, "%s: the FMU state was not made by this FMU", fn);
+        return 0;
+    }
+    return 1;
+}
+
+/* The snapshot to write into: *state when it is one of ours, else a new one; NULL after logging. */
+static zg_snapshot *zg_snapshot_for(zg_instance *inst, const char *fn, zg_snapshot *const *state) {
+    zg_snapshot *s = *state;
+    if (s && !zg_snapshot_ok(inst, fn, s)) return NULL;
+    if (!s) {
+        s = (zg_snapshot *)inst->alloc(1, sizeof(zg_snapshot) + sizeof(double) * (zg_snapshot_values(inst->model) + 1));
+        if (!s) {
+            zg_error(inst, "%s: out of memory", fn);
+            return NULL;
+        }
+    }
+    s->magic = ZG_SNAPSHOT_MAGIC;
+    s->model = inst->model;
+    return s;
+}
+
+zg_status zg_get_state(zg_instance *inst, const char *fn, zg_snapshot **state) {
+    const zg_model *m = inst->model;
+    zg_snapshot *s;
+    if (!state) return zg_error(inst, "%s: the pointer to the FMU state is NULL", fn);
+    s = zg_snapshot_for(inst, fn, state);
+    if (!s) return ZG_ERROR;
+    s->mode = inst->mode;
+    s->x_valid = inst->x_valid;
+    s->k = inst->k;
+    s->k_start = inst->k_start;
+    memcpy(s->data, inst->x, sizeof(double) * (size_t)m->nx);
+    memcpy(s->data + m->nx, inst->u, sizeof(double) * (size_t)m->nu);
+    memcpy(s->data + m->nx + m->nu, inst->p, sizeof(double) * (size_t)m->np);
+    *state = s;
+    return ZG_OK;
+}
+
+zg_status zg_set_state(zg_instance *inst, const char *fn, const zg_snapshot *s) {
+    const zg_model *m = inst->model;
+    if (!zg_snapshot_ok(inst, fn, s)) return ZG_ERROR;
+    inst->mode = s->mode;
+    inst->x_valid = s->x_valid;
+    inst->k = s->k;
+    inst->k_start = s->k_start;
+    memcpy(inst->x, s->data, sizeof(double) * (size_t)m->nx);
+    memcpy(inst->u, s->data + m->nx, sizeof(double) * (size_t)m->nu);
+    memcpy(inst->p, s->data + m->nx + m->nu, sizeof(double) * (size_t)m->np);
+    inst->y_valid = 0;
+    return ZG_OK;
+}
+
+zg_status zg_free_state(zg_instance *inst, const char *fn, zg_snapshot **state) {
+    if (!state) return zg_error(inst, "%s: the pointer to the FMU state is NULL", fn);
+    if (!*state) return ZG_OK;
+    if (!zg_snapshot_ok(inst, fn, *state)) return ZG_ERROR;
+    (*state)->magic = 0;
+    inst->dealloc(*state);
+    *state = NULL;
+    return ZG_OK;
+}
+
+/* Serialized layout (host byte order): "ZGFMUS01", the token in 40 bytes, int32 mode, int32
+ * x_valid, int64 k, int64 k_start, int32 nx, nu, np, 0, then nx + nu + np doubles (x, u, p). */
+#define ZG_SERIAL_MAGIC "ZGFMUS01"
+#define ZG_TOKEN_BYTES 40
+#define ZG_HEADER_BYTES (8 + ZG_TOKEN_BYTES + 4 + 4 + 8 + 8 + 16)
+
+static size_t zg_serial_size(const zg_model *m) {
+    return ZG_HEADER_BYTES + sizeof(double) * zg_snapshot_values(m);
+}
+
+zg_status zg_serialized_size(zg_instance *inst, const char *fn, const zg_snapshot *state, size_t *size) {
+    if (!zg_snapshot_ok(inst, fn, state)) return ZG_ERROR;
+    if (!size) return zg_error(inst, "%s: the pointer to the size is NULL", fn);
+    *size = zg_serial_size(inst->model);
+    return ZG_OK;
+}
+
+static void zg_put(unsigned char **at, const void *v, size_t n) {
+    memcpy(*at, v, n);
+    *at += n;
+}
+
+static void zg_take(const unsigned char **at, void *v, size_t n) {
+    memcpy(v, *at, n);
+    *at += n;
+}
+
+zg_status zg_serialize(zg_instance *inst, const char *fn, const zg_snapshot *s, unsigned char *bytes, size_t size) {
+    const zg_model *m = inst->model;
+    char token[ZG_TOKEN_BYTES];
+    int ints[8];
+    long long ks[2];
+    unsigned char *at = bytes;
+    if (!zg_snapshot_ok(inst, fn, s)) return ZG_ERROR;
+    if (!bytes) return zg_error(inst, "%s: the byte array is NULL", fn);
+    if (size != zg_serial_size(m))
+        return zg_error(inst, "%s: size is %lu, but the serialized FMU state takes %lu bytes", fn,
+                        (unsigned long)size, (unsigned long)zg_serial_size(m));
+    memset(token, 0, sizeof token);
+    strncpy(token, m->token, sizeof token - 1);
+    ints[0] = s->mode;
+    ints[1] = s->x_valid;
+    ks[0] = s->k;
+    ks[1] = s->k_start;
+    ints[2] = m->nx;
+    ints[3] = m->nu;
+    ints[4] = m->np;
+    ints[5] = 0;
+    zg_put(&at, ZG_SERIAL_MAGIC, 8);
+    zg_put(&at, token, sizeof token);
+    zg_put(&at, ints, 2 * sizeof(int));
+    zg_put(&at, ks, sizeof ks);
+    zg_put(&at, ints + 2, 4 * sizeof(int));
+    zg_put(&at, s->data, sizeof(double) * zg_snapshot_values(m));
+    return ZG_OK;
+}
+
+zg_status zg_deserialize(zg_instance *inst, const char *fn, const unsigned char *bytes, size_t size,
+                         zg_snapshot **state) {
+    const zg_model *m = inst->model;
+    char magic[8], token[ZG_TOKEN_BYTES];
+    int ints[6];
+    long long ks[2];
+    const unsigned char *at = bytes;
+    zg_snapshot *s;
+    if (!bytes) return zg_error(inst, "%s: the byte array is NULL", fn);
+    if (!state) return zg_error(inst, "%s: the pointer to the FMU state is NULL", fn);
+    if (size != zg_serial_size(m))
+        return zg_error(inst, "%s: size is %lu, but a serialized FMU state of this FMU takes %lu bytes", fn,
+                        (unsigned long)size, (unsigned long)zg_serial_size(m));
+    zg_take(&at, magic, 8);
+    zg_take(&at, token, sizeof token);
+    zg_take(&at, ints, 2 * sizeof(int));
+    zg_take(&at, ks, sizeof ks);
+    zg_take(&at, ints + 2, 4 * sizeof(int));
+    token[sizeof token - 1] = '\0';
+    if (memcmp(magic, ZG_SERIAL_MAGIC, 8) != 0 || strcmp(token, m->token) != 0 || ints[2] != m->nx ||
+        ints[3] != m->nu || ints[4] != m->np)
+        return zg_error(inst, "%s: the serialized FMU state was not made by this FMU", fn);
+    if (ints[0] != ZG_INSTANTIATED && ints[0] != ZG_INITIALIZATION && ints[0] != ZG_STEP && ints[0] != ZG_EVENT &&
+        ints[0] != ZG_TERMINATED)
+        return zg_error(inst, "%s: the serialized FMU state is corrupt (mode %d)", fn, ints[0]);
+    s = zg_snapshot_for(inst, fn, state);
+    if (!s) return ZG_ERROR;
+    s->mode = ints[0];
+    s->x_valid = ints[1];
+    s->k = ks[0];
+    s->k_start = ks[1];
+    zg_take(&at, s->data, sizeof(double) * zg_snapshot_values(m));
+    *state = s;
+    return ZG_OK;
+}
+
+#if defined(__GNUC__) && !defined(_WIN32)
+#pragma GCC visibility pop
+#endif
