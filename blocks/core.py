@@ -171,7 +171,7 @@ def to_column(value: Any, width: int, where: str) -> Any:
     if v.shape[0] == 1 and width > 1:
         v = ca.repmat(v, width, 1)
     if v.shape[0] != width:
-        raise BlockError(f"{where} has width {v.shape[0]}, but the port declares width {width}")
+        raise BlockError(f"{where} has width {v.shape[0]}, but width {width} is declared")
     return v
 
 

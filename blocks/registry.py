@@ -10,6 +10,7 @@ defines is registered under its class name.
 from __future__ import annotations
 
 import difflib
+import hashlib
 import importlib
 import importlib.util
 import inspect
@@ -111,10 +112,10 @@ def load_folder(folder: str | os.PathLike) -> list[str]:
         raise FileNotFoundError(f"block folder {str(folder)!r} does not exist")
     if path in _loaded_paths:
         return []
-    _loaded_paths.add(path)
     added = []
+    tag = hashlib.sha1(str(path).encode()).hexdigest()[:8]  # folders of the same name stay apart
     for file in sorted(path.glob("*.py")):
-        modname = f"zerog_user_blocks.{path.name}.{file.stem}"
+        modname = f"zerog_user_blocks.{path.name}_{tag}.{file.stem}"
         spec = importlib.util.spec_from_file_location(modname, file)
         assert spec and spec.loader
         mod = importlib.util.module_from_spec(spec)
@@ -122,8 +123,13 @@ def load_folder(folder: str | os.PathLike) -> list[str]:
         spec.loader.exec_module(mod)
         for cname, obj in inspect.getmembers(mod, inspect.isclass):
             if issubclass(obj, Block) and obj is not Block and obj.__module__ == modname:
+                if cname in BUILTIN:
+                    raise ValueError(
+                        f"{file}: user block {cname!r} has the name of a library block; rename it"
+                    )
                 _user[cname] = obj
                 added.append(cname)
+    _loaded_paths.add(path)  # only once it imported: a fixed file is retried
     return added
 
 

@@ -60,17 +60,35 @@ def signal_order(g: FlatGraph, diag: Diagnostics) -> list[Node] | None:
     if len(order) == len(edges):
         return order
     cycle = _find_cycle(edges, {n for n, d in indeg.items() if d > 0})
-    names = [f"{g.blocks[b].path}.{p}" for b, p in cycle]
-    first = g.blocks[cycle[0][0]]
+    hops = []
+    for (b, p), (b2, p2) in zip(cycle, cycle[1:] + cycle[:1]):
+        into = _input_between(g, (b, p), b2, p2)
+        hops.append(f"{g.blocks[b].path}.{p} -> {g.blocks[b2].path}.{into}")
     diag.error(
-        first.loc,
-        f"algebraic loop: {' -> '.join(names + [names[0]])}",
+        g.blocks[cycle[0][0]].loc,
+        f"algebraic loop: {', '.join(hops)}",
         "break it with a block without direct feed-through (e.g. UnitDelay) in the loop",
     )
     return None
 
 
+def _input_between(g: FlatGraph, src: Node, bi: int, op: str) -> str:
+    """The input of block ``bi`` that ``src`` drives and output ``op`` feeds through from."""
+    for ip in g.blocks[bi].block.feeds_through(op):
+        if any(r is not None and r[0] == "b" and (r[1], r[2]) == src for r in g.drivers.get((bi, ip), [])):
+            return ip
+    return "?"
+
+
 def _find_cycle(edges: dict[Node, list[Node]], nodes: set[Node]) -> list[Node]:
+    """One cycle among ``nodes`` (those Kahn's algorithm could not order). Nodes merely downstream
+    of a cycle are pruned first, so the walk from any remaining node stays on cycles."""
+    nodes = set(nodes)
+    while True:
+        dead = {n for n in nodes if not any(m in nodes for m in edges[n])}
+        if not dead:
+            break
+        nodes -= dead
     start = min(nodes)
     path, index = [start], {start: 0}
     while True:
@@ -183,9 +201,13 @@ def assemble(g: FlatGraph, diag: Diagnostics) -> Model | None:
     for fb in g.blocks:
         if not fb.block.state_width:
             continue
-        init = fb.block.initial_state(Signals(fb.pvals, "parameter"))
-        for s, w in fb.block.state_width.items():
-            x0_items.append(to_column(init[s], w, f"initial value of state {fb.path}.{s}"))
+        try:
+            init = fb.block.initial_state(Signals(fb.pvals, "parameter"))
+            for st, w in fb.block.state_width.items():
+                x0_items.append(to_column(init[st], w, f"initial value of state {st!r}"))
+        except Exception as e:  # a block's initial state not fitting its declaration
+            diag.error(fb.loc, f"block {fb.path!r} ({type(fb.block).__name__}): {type(e).__name__}: {e}")
+            return None
     y_list = bake([ca.vertcat(*[element(r) for r in refs]) for refs in g.outputs.values()])
     y_vec, xn_vec, x0_vec = bake([vec(y_list), vec(list(xn_list)), vec(x0_items)])
 
@@ -249,6 +271,7 @@ def assemble(g: FlatGraph, diag: Diagnostics) -> Model | None:
         dependencies=deps,
         source_digest=source_digest(g),
         source_files=sorted(set(g.files)),
+        baked_parameters=[ep.name for ep in baked],
     )
 
 

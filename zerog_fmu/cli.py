@@ -10,7 +10,24 @@ import sys
 COMMANDS: dict[str, tuple[str, str]] = {
     "check": ("zerog_fmu.commands.check", "check diagrams and system files"),
     "simulate": ("zerog_fmu.commands.simulate", "run the Python reference simulation of a diagram"),
-    "identify": ("zerog_fmu.commands.identify", "identify the prototype's mass, centre of mass and JR3 offsets"),
+    "run": ("zerog_fmu.commands.run", "run a system file on the real-time runtime"),
+    "robot-sim": (
+        "zerog_fmu.commands.robot_sim",
+        "serve the robot side of the UDP protocol with a plant FMU",
+    ),
+    "identify": (
+        "zerog_fmu.commands.identify",
+        "identify the prototype's mass, centre of mass and JR3 offsets",
+    ),
+    "build": ("zerog_fmu.commands.build", "compile a diagram to an FMU (FMI 2.0 or 3.0 co-simulation)"),
+    "console": (
+        "zerog_fmu.commands.console",
+        "talk to a running runtime: parameters, modes, commands, signals",
+    ),
+    "experiment": (
+        "zerog_fmu.commands.experiment",
+        "run an emulation experiment (impulsive or smooth) and measure it",
+    ),
 }
 
 

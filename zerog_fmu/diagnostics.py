@@ -39,10 +39,15 @@ class Diagnostics:
     items: list[Diagnostic] = field(default_factory=list)
 
     def error(self, where: Location, message: str, fix: str = "") -> None:
-        self.items.append(Diagnostic(where, message, "error", fix))
+        self._add(Diagnostic(where, message, "error", fix))
 
     def warning(self, where: Location, message: str, fix: str = "") -> None:
-        self.items.append(Diagnostic(where, message, "warning", fix))
+        self._add(Diagnostic(where, message, "warning", fix))
+
+    def _add(self, d: Diagnostic) -> None:
+        # A problem inside a subsystem array's file is found once per instance: say it once.
+        if d not in self.items:
+            self.items.append(d)
 
     @property
     def errors(self) -> list[Diagnostic]:

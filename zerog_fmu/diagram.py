@@ -33,6 +33,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .diagnostics import Diagnostics, Location
 from .yamlsrc import YList, YMap, loc_of
 
@@ -55,6 +57,9 @@ BLOCK_KEYS = ("type", "params", "description")
 SUBSYSTEM_KEYS = ("type", "diagram", "params", "count", "names", "description")
 METHODS = ("euler", "rk4")
 NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+MAX_WIDTH = 100_000  # of one port: a guard against typos that would exhaust memory
+MAX_COUNT = 1_000  # instances of one subsystem array
+MAX_SUBSTEPS = 1_000
 
 
 @dataclass
@@ -67,6 +72,7 @@ class ParamSpec:
     max: Any = None
     tunable: bool = False
     description: str = ""
+    bound_locs: tuple[Location | None, Location | None] = (None, None)
 
 
 @dataclass
@@ -132,6 +138,7 @@ class Diagram:
     substeps: int = 1
     method: str = "rk4"
     block_paths: list[Path] = field(default_factory=list)
+    block_paths_loc: Location | None = None
     parameters: dict[str, ParamSpec] = field(default_factory=dict)
     inputs: dict[str, PortSpec] = field(default_factory=dict)
     outputs: dict[str, PortSpec] = field(default_factory=dict)
@@ -154,7 +161,10 @@ def parse_step(value: Any) -> float:
     if isinstance(value, bool):
         raise ValueError("a step must be a number of seconds or '<number> s|ms|us'")
     if isinstance(value, (int, float)):
-        h = float(value)
+        try:
+            h = float(value)
+        except OverflowError:
+            raise ValueError(f"step {value!r} is too large") from None
     else:
         m = re.fullmatch(r"\s*([0-9.eE+-]+)\s*(s|ms|us|µs)?\s*", str(value))
         if not m:
@@ -162,24 +172,26 @@ def parse_step(value: Any) -> float:
         scale = {"s": 1.0, None: 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6}[m.group(2)]
         try:
             h = float(m.group(1)) * scale
-        except ValueError:
+        except (ValueError, OverflowError):
             raise ValueError(f"cannot read step {value!r}; write e.g. 0.001 or '1 ms'") from None
     if not h > 0 or h != h or h == float("inf"):
         raise ValueError(f"step must be a positive number of seconds, got {value!r}")
     return h
 
 
-_PART = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(?:\[([^\]]*)\])?$")
+_PART = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*|[0-9]+)(?:\[([^\]]*)\])?$")
 
 
 def parse_selection(text: str) -> list[int] | slice:
     """``3`` -> [3]; ``0:3`` -> slice(0, 3); ``0, 2, 4`` -> [0, 2, 4] (0-based)."""
     text = text.strip()
     if ":" in text:
-        parts = text.split(":")
-        if len(parts) > 3:
-            raise ValueError(f"bad slice [{text}]")
-        vals = [int(p) if p.strip() else None for p in parts]
+        parts = [p.strip() for p in text.split(":")]
+        if len(parts) > 3 or any(p and not re.fullmatch(r"-?\d+", p) for p in parts):
+            raise ValueError(f"bad slice [{text}]; write [a:b] with whole numbers (0-based)")
+        vals = [int(p) if p else None for p in parts]
+        if len(vals) == 3 and vals[2] == 0:
+            raise ValueError(f"bad slice [{text}]: the step may not be 0")
         return slice(*vals)
     items = [t.strip() for t in text.split(",")]
     if not items or any(not re.fullmatch(r"-?\d+", t) for t in items):
@@ -193,7 +205,7 @@ def parse_endpoint(text: str) -> Endpoint:
     raw = text.strip()
     if not raw:
         raise ValueError("empty endpoint")
-    parts = _split_dots(raw)
+    parts = split_outside_brackets(raw, ".")
     matches = [_PART.match(p) for p in parts]
     if not all(matches) or len(parts) > 3:
         raise ValueError(f"cannot read {raw!r}; write port, block.port or block.port[0:3]")
@@ -216,14 +228,12 @@ def parse_endpoint(text: str) -> Endpoint:
     return Endpoint(names[0], names[1], names[2], select, raw)
 
 
-def _split_dots(text: str) -> list[str]:
+def split_outside_brackets(text: str, sep: str) -> list[str]:
+    """Split ``text`` at ``sep`` where it is not inside [...]; parts are stripped."""
     parts, depth, cur = [], 0, ""
     for ch in text:
-        if ch == "[":
-            depth += 1
-        elif ch == "]":
-            depth -= 1
-        if ch == "." and depth == 0:
+        depth += (ch == "[") - (ch == "]")
+        if ch == sep and depth == 0:
             parts.append(cur)
             cur = ""
         else:
@@ -257,6 +267,13 @@ def _as_map(value: Any, loc: Location, what: str, diag: Diagnostics) -> YMap:
 
 
 def _name_ok(name: Any, loc: Location, what: str, diag: Diagnostics) -> bool:
+    if isinstance(name, bool):
+        diag.error(
+            loc,
+            f"YAML reads this {what} name as {str(name).lower()} (on/off/yes/no are booleans)",
+            "quote it or rename it",
+        )
+        return False
     if not isinstance(name, str) or not NAME_RE.match(name):
         diag.error(
             loc,
@@ -292,8 +309,10 @@ def parse(data: Any, file: str, diag: Diagnostics) -> Diagram | None:
         d.step_loc = data.loc_of("step")
     if "substeps" in data:
         s = data["substeps"]
-        if not isinstance(s, int) or isinstance(s, bool) or s < 1:
-            diag.error(data.loc_of("substeps"), f"substeps must be a whole number >= 1, got {s!r}")
+        if not isinstance(s, int) or isinstance(s, bool) or not 1 <= s <= MAX_SUBSTEPS:
+            diag.error(
+                data.loc_of("substeps"), f"substeps must be a whole number in 1..{MAX_SUBSTEPS}, got {s!r}"
+            )
         else:
             d.substeps = s
     if "method" in data:
@@ -307,6 +326,7 @@ def parse(data: Any, file: str, diag: Diagnostics) -> Diagram | None:
         diag.error(data.loc_of("block_paths"), "block_paths must be a list of folder names")
     else:
         d.block_paths = [(Path(file).resolve().parent / p) for p in bp]
+        d.block_paths_loc = data.loc_of("block_paths") if bp else None
 
     _parse_parameters(d, _as_map(data.get("parameters"), data.loc_of("parameters"), "parameters", diag), diag)
     for key, target in (("inputs", d.inputs), ("outputs", d.outputs)):
@@ -349,6 +369,7 @@ def _parse_parameters(d: Diagram, params: YMap, diag: Diagnostics) -> None:
                 max=spec.get("max"),
                 tunable=tunable,
                 description=str(spec.get("description") or ""),
+                bound_locs=(spec.loc_of("min"), spec.loc_of("max")),
             )
         elif isinstance(spec, (int, float, str, list)) and not isinstance(spec, bool):
             d.parameters[pname] = ParamSpec(pname, spec, loc)
@@ -369,12 +390,30 @@ def _parse_ports(target: dict[str, PortSpec], ports: YMap, what: str, diag: Diag
             start = spec.get("start", 0.0)
         else:
             width, wloc, extra, start = spec, loc, {}, 0.0
-        if not isinstance(width, int) or isinstance(width, bool) or width < 1:
-            diag.error(wloc, f"width of {what[:-1]} {pname!r} must be a whole number >= 1, got {width!r}")
+        if not isinstance(width, int) or isinstance(width, bool) or not 1 <= width <= MAX_WIDTH:
+            diag.error(
+                wloc,
+                f"width of {what[:-1]} {pname!r} must be a whole number in 1..{MAX_WIDTH}, got {width!r}",
+            )
+            continue
+        if not _start_ok(start, width):
+            sloc = spec.loc_of("start") if isinstance(spec, YMap) else loc
+            diag.error(
+                sloc,
+                f"start of {what[:-1]} {pname!r} must be a finite number or a list of {width}, got {start!r}",
+            )
             continue
         target[pname] = PortSpec(
             pname, width, loc, str(extra.get("unit") or ""), str(extra.get("description") or ""), start
         )
+
+
+def _start_ok(start: Any, width: int) -> bool:
+    try:
+        arr = np.asarray(start, dtype=float)
+    except (TypeError, ValueError):
+        return False
+    return arr.size in (1, width) and arr.ndim <= 1 and bool(np.all(np.isfinite(arr)))
 
 
 def _parse_blocks(d: Diagram, blocks: YMap, diag: Diagnostics) -> None:
@@ -411,8 +450,10 @@ def _parse_blocks(d: Diagram, blocks: YMap, diag: Diagnostics) -> None:
             b.diagram, b.diagram_loc = path, spec.loc_of("diagram")
             if "count" in spec:
                 count = spec["count"]
-                if not isinstance(count, int) or isinstance(count, bool) or count < 1:
-                    diag.error(spec.loc_of("count"), f"count must be a whole number >= 1, got {count!r}")
+                if not isinstance(count, int) or isinstance(count, bool) or not 1 <= count <= MAX_COUNT:
+                    diag.error(
+                        spec.loc_of("count"), f"count must be a whole number in 1..{MAX_COUNT}, got {count!r}"
+                    )
                     continue
                 b.count = count
                 names = spec.get("names")
@@ -451,7 +492,7 @@ def _parse_connections(d: Diagram, conns: Any, loc: Location, diag: Diagnostics)
         src_text, dst_text = line.split("->")
         try:
             src = parse_endpoint(src_text)
-            dsts = [parse_endpoint(t) for t in _split_targets(dst_text)]
+            dsts = [parse_endpoint(t) for t in split_outside_brackets(dst_text, ",") if t]
         except ValueError as e:
             diag.error(lloc, f"in connection {line!r}: {e}")
             continue
@@ -459,17 +500,3 @@ def _parse_connections(d: Diagram, conns: Any, loc: Location, diag: Diagnostics)
             diag.error(lloc, f"connection {line!r} has no target")
             continue
         d.connections.append(Connection(src, dsts, lloc, line))
-
-
-def _split_targets(text: str) -> list[str]:
-    out, depth, cur = [], 0, ""
-    for ch in text:
-        depth += ch == "["
-        depth -= ch == "]"
-        if ch == "," and depth == 0:
-            out.append(cur)
-            cur = ""
-        else:
-            cur += ch
-    out.append(cur)
-    return [t for t in (s.strip() for s in out) if t]

@@ -87,16 +87,26 @@ def _diag(a: Any) -> Any:
     return ca.diag(a) if _is_sym(a) else np.diag(np.asarray(a, float))
 
 
+MAX_ELEMENTS = 1_000_000
+
+
+def _dims(*shape: Any) -> tuple[int, ...]:
+    dims = tuple(int(s) for s in shape)
+    if any(d < 0 for d in dims) or int(np.prod(dims)) > MAX_ELEMENTS:
+        raise ValueError(f"shape {dims} is negative or larger than {MAX_ELEMENTS} elements")
+    return dims
+
+
 def _zeros(*shape: Any) -> np.ndarray:
-    return np.zeros(tuple(int(s) for s in shape))
+    return np.zeros(_dims(*shape))
 
 
 def _ones(*shape: Any) -> np.ndarray:
-    return np.ones(tuple(int(s) for s in shape))
+    return np.ones(_dims(*shape))
 
 
 def _eye(n: Any) -> np.ndarray:
-    return np.eye(int(n))
+    return np.eye(_dims(n, n)[0])
 
 
 def _deg(x: Any) -> Any:
@@ -181,7 +191,10 @@ def evaluate(source: str | float | int | list, env: Mapping[str, Any] | None = N
     if isinstance(source, bool):
         return float(source)
     if isinstance(source, (int, float)):
-        return float(source)
+        try:
+            return float(source)
+        except OverflowError:
+            raise ExprError(f"number {source} is too large") from None
     if isinstance(source, list):
         return _vector([evaluate(s, env) for s in source])
     if not isinstance(source, str):
@@ -202,7 +215,16 @@ class _Evaluator:
             return self._visit(node)
         except ExprError:
             raise
-        except (TypeError, ValueError, ZeroDivisionError, IndexError, RuntimeError, NotImplementedError) as e:
+        except (
+            TypeError,
+            ValueError,
+            ZeroDivisionError,
+            IndexError,
+            RuntimeError,
+            NotImplementedError,
+            OverflowError,
+            MemoryError,
+        ) as e:
             raise self.fail(node, f"cannot evaluate {ast.unparse(node)!r}: {e}") from None
 
     def _visit(self, node: ast.AST) -> Any:

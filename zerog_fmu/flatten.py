@@ -36,7 +36,7 @@ from zerog_fmu.blocks.core import Block, BlockError, Param, check_value
 
 from . import yamlsrc
 from .diagnostics import Diagnostics, DiagramError, Location
-from .diagram import BlockSpec, Diagram, Endpoint, PortSpec, closest, parse
+from .diagram import NAME_RE, BlockSpec, Diagram, Endpoint, PortSpec, closest, parse
 from .expr import ExprError, evaluate, names_in
 
 Ref = tuple[Any, ...]
@@ -95,12 +95,6 @@ class FlatGraph:
     step: float
     method: str
     substeps: int
-
-    def block_index(self, path: str) -> int:
-        for i, b in enumerate(self.blocks):
-            if b.path == path:
-                return i
-        raise KeyError(path)
 
 
 def _join(path: str, name: str) -> str:
@@ -162,86 +156,130 @@ class Flattener:
         try:
             registry.load_folder(folder)
         except FileNotFoundError as e:
-            self.diag.error(d.loc, str(e), "fix block_paths")
+            self.diag.error(d.block_paths_loc or d.loc, str(e), "fix block_paths")
         except Exception as e:  # a user's block file failing to import
-            self.diag.error(d.loc, f"cannot import user blocks from {str(folder)!r}: {type(e).__name__}: {e}")
+            self.diag.error(
+                d.block_paths_loc or d.loc,
+                f"cannot import user blocks from {str(folder)!r}: {type(e).__name__}: {e}",
+            )
         for f in sorted(folder.glob("*.py")):
             self.files.append(str(f))
 
     # --- parameters ---------------------------------------------------------------------------
     def level_params(
-        self, d: Diagram, path: str, given: dict[str, tuple[Any, Any, Location]]
+        self, d: Diagram, path: str, given: dict[str, Given]
     ) -> tuple[dict[str, Any], dict[str, Any]]:
         """(numeric env, symbolic env) of a diagram instance's parameters. ``given`` holds the
-        parent's overrides already evaluated: name -> (numeric, symbolic, location)."""
+        parent's overrides, already evaluated in the parent's environment."""
         num: dict[str, Any] = {}
         sym: dict[str, Any] = {}
-        order = self._param_order(d)
-        for pname in order:
+        defaults = self._default_shapes(d)
+        for pname in self._param_order(d):
             spec = d.parameters[pname]
             full = _join(path, pname)
-            if pname in given and full not in self.overrides:
-                nval, sval, loc = given[pname]
-            else:
-                raw = self.overrides.pop(full, spec.value)
-                loc = spec.loc
-                try:
-                    nval = np.asarray(evaluate(raw, num), float)
-                    sval = evaluate(raw, sym)
-                except ExprError as e:
-                    self.diag.error(loc, f"parameter {pname!r}: {e.message}")
+            g = given.get(pname)
+            if full in self.overrides:
+                text = self.overrides.pop(full)
+                g = self._evaluate_given(text, num, sym, Location(f"--set {full}={text}"), full)
+                if g is None:
                     continue
-            nval = np.asarray(_numeric(nval), float)
-            bounds = self._bounds(spec, num, pname)
+            elif g is None:
+                g = self._evaluate_given(spec.value, num, sym, spec.loc, full)
+                if g is None:
+                    continue
+            elif defaults.get(pname) is not None and g.numeric.shape != defaults[pname]:
+                want = defaults[pname]
+                self.diag.error(
+                    g.loc,
+                    f"parameter {pname!r} of {d.name!r} has shape {want}, got shape {g.numeric.shape}",
+                    "give a value of the declared shape (for an array: one per instance)",
+                )
+                continue
+            nval, sval, loc = g.numeric, g.symbolic, g.loc
+            bounds = self._bounds(spec, num, full, nval.shape)
             if bounds is None:
                 continue
             lo, hi = bounds
-            msg = self._bound_violation(full, nval, lo, hi)
-            if msg:
-                self.diag.error(loc, msg)
             if not np.all(np.isfinite(nval)):
                 self.diag.error(loc, f"parameter {full!r} must be finite, got {nval!r}")
                 continue
-            if nval.ndim > 2:
-                self.diag.error(loc, f"parameter {full!r} has {nval.ndim} dimensions; at most 2 are allowed")
+            if nval.ndim > 2 or nval.size == 0:
+                self.diag.error(
+                    loc, f"parameter {full!r} must be a scalar, a vector or a matrix, got shape {nval.shape}"
+                )
                 continue
+            msg = bound_violation(full, nval, lo, hi)
+            if msg:
+                self.diag.error(loc, msg)
             num[pname] = nval
-            if _sym_deps(sval):
+            deps = _sym_deps(sval)
+            if deps:
                 sym[pname] = sval  # derived: follows the parameters it is made of
+                source = self.params.get(deps[0]) if len(deps) == 1 and g.is_name else None
+                if source is not None:
+                    _tighten(source, lo, hi)  # a plain rename lends the source its bounds
+                elif lo is not None or hi is not None:
+                    self.diag.warning(
+                        loc,
+                        f"the bounds of {full!r} are checked when the diagram is compiled, not at run time",
+                        "bind it to a single parameter to have them enforced there too",
+                    )
                 continue
-            shape = tuple(int(s) for s in nval.shape)
-            size = int(nval.size)
+            shape = tuple(int(n) for n in nval.shape)
             ep = ExposedParam(
                 full,
-                size,
+                int(nval.size),
                 shape,
-                ca.SX.sym(full, size),
+                ca.SX.sym(full, int(nval.size)),
                 nval,
                 loc,
                 unit=spec.unit,
                 description=spec.description,
                 tunable=spec.tunable,
-                min=None if lo is None else np.array(np.broadcast_to(lo, shape), dtype=float),
-                max=None if hi is None else np.array(np.broadcast_to(hi, shape), dtype=float),
                 group=path,
             )
+            _tighten(ep, lo, hi)
             self.params[full] = ep
             sym[pname] = ep.shaped
         return num, sym
 
-    def _param_order(self, d: Diagram) -> list[str]:
+    def _evaluate_given(
+        self, raw: Any, num: dict[str, Any], sym: dict[str, Any], loc: Location, full: str
+    ) -> Given | None:
+        try:
+            nval = np.asarray(_numeric(evaluate(raw, num)), float)
+            sval = evaluate(raw, sym)
+        except ExprError as e:
+            self.diag.error(loc, f"parameter {full!r}: {e.message}")
+            return None
+        return Given(nval, sval, loc, isinstance(raw, str) and NAME_RE.match(raw.strip()) is not None)
+
+    def _default_shapes(self, d: Diagram) -> dict[str, tuple[int, ...] | None]:
+        """Shapes of a diagram's own parameter values (None where they cannot be evaluated alone)."""
+        env: dict[str, Any] = {}
+        shapes: dict[str, tuple[int, ...] | None] = {}
+        for pname in self._param_order(d, report=False):
+            try:
+                env[pname] = np.asarray(_numeric(evaluate(d.parameters[pname].value, env)), float)
+                shapes[pname] = env[pname].shape
+            except (ExprError, ValueError, TypeError):
+                shapes[pname] = None
+        return shapes
+
+    def _param_order(self, d: Diagram, report: bool = True) -> list[str]:
+        """The diagram's parameters in an order where each comes after those its value and bounds use."""
         deps: dict[str, set[str]] = {}
         for pname, spec in d.parameters.items():
-            try:
-                refs = set()
-                for item in spec.value if isinstance(spec.value, list) else [spec.value]:
+            refs: set[str] = set()
+            for part in (spec.value, spec.min, spec.max):
+                for item in part if isinstance(part, list) else [part]:
                     for sub in item if isinstance(item, list) else [item]:
                         if isinstance(sub, str):
-                            refs |= names_in(sub)
-                deps[pname] = {r for r in refs if r in d.parameters}
-            except ExprError as e:
-                self.diag.error(spec.loc, f"parameter {pname!r}: {e.message}")
-                deps[pname] = set()
+                            try:
+                                refs |= names_in(sub)
+                            except ExprError:
+                                pass  # reported when the value is evaluated
+            deps[pname] = {r for r in refs if r in d.parameters and r != pname}
         order: list[str] = []
         state: dict[str, int] = {}
 
@@ -250,6 +288,8 @@ class Flattener:
                 return
             if state.get(n) == 1:
                 cyc = chain[chain.index(n) :] + [n]
+                if not report:
+                    return
                 self.diag.error(
                     d.parameters[n].loc, f"parameters depend on each other in a circle: {' -> '.join(cyc)}"
                 )
@@ -264,39 +304,34 @@ class Flattener:
             visit(n, [])
         return [n for n in order if n in deps]
 
-    def _bounds(self, spec: Any, env: dict[str, Any], pname: str) -> tuple[Any, Any] | None:
+    def _bounds(
+        self, spec: Any, env: dict[str, Any], full: str, shape: tuple[int, ...]
+    ) -> tuple[Any, Any] | None:
         out: list[Any] = []
-        for b in (spec.min, spec.max):
+        for b, bloc in zip((spec.min, spec.max), spec.bound_locs):
+            where = bloc or spec.loc
             if b is None:
                 out.append(None)
                 continue
             try:
-                out.append(np.asarray(_numeric(evaluate(b, env)), float))
+                v = np.asarray(_numeric(evaluate(b, env)), float)
             except ExprError as e:
-                self.diag.error(spec.loc, f"bound of parameter {pname!r}: {e.message}")
+                self.diag.error(where, f"bound of parameter {full!r}: {e.message}")
                 return None
+            if v.shape != shape and v.ndim != 0:
+                self.diag.error(
+                    where, f"bound of parameter {full!r} has shape {v.shape}; its value has shape {shape}"
+                )
+                return None
+            out.append(v)
         return out[0], out[1]
 
-    @staticmethod
-    def _bound_violation(name: str, val: np.ndarray, lo: Any, hi: Any) -> str:
-        try:
-            if lo is not None and np.any(val < lo):
-                return f"parameter {name!r} = {_fmt(val)} is below its minimum {_fmt(lo)}"
-            if hi is not None and np.any(val > hi):
-                return f"parameter {name!r} = {_fmt(val)} is above its maximum {_fmt(hi)}"
-        except ValueError:
-            return f"parameter {name!r}: its bounds do not fit its shape {val.shape}"
-        return ""
-
     # --- instances ------------------------------------------------------------------------------
-    def instantiate(
-        self, d: Diagram, path: str, given: dict[str, tuple[Any, Any, Location]], stack: list[str]
-    ) -> None:
+    def instantiate(self, d: Diagram, path: str, given: dict[str, Given], stack: list[str]) -> None:
         for pname in given:
             if pname not in d.parameters:
-                _, _, loc = given[pname]
                 hint = closest(pname, d.parameters)
-                self.diag.error(loc, f"diagram {d.name!r} has no parameter {pname!r}", hint)
+                self.diag.error(given[pname].loc, f"diagram {d.name!r} has no parameter {pname!r}", hint)
         num, sym = self.level_params(d, path, {k: v for k, v in given.items() if k in d.parameters})
         self.levels[path] = Level(path, d, d.inputs, d.outputs)
         local: dict[str, Any] = {}  # block name -> flat index, or list of subsystem instance paths
@@ -407,29 +442,22 @@ class Flattener:
                         f"declare {dep!r} with tunable: false",
                     )
                 ep.baked_by.append(f"{full}.{pname}")
-            return (
-                nval,
-                nval,
-                not any(self.params.get(dep, None) and self.params[dep].tunable for dep in deps),
-            )
+            return nval, nval, not any(dep in self.params and self.params[dep].tunable for dep in deps)
         if not deps:
             return nval, nval, True
+        sources = [self.params[dep] for dep in deps if dep in self.params]
+        if not pspec.tunable:
+            for ep in sources:
+                if ep.tunable:
+                    self.diag.warning(
+                        loc,
+                        f"parameter {ep.name!r} is tunable, but block {spec.name!r} reads it for {pname!r} "
+                        "only at the start: a change during a run has no effect there",
+                    )
         # A block parameter bound directly to one exposed parameter lends it its bounds.
-        if isinstance(raw, str) and raw.strip() in d.parameters:
-            ep = self.params.get(_join(full.rsplit(".", 1)[0] if "." in full else "", raw.strip()))
-            if ep is not None:
-                self._tighten(ep, pspec)
+        if len(sources) == 1 and isinstance(raw, str) and NAME_RE.match(raw.strip()):
+            _tighten(sources[0], *pspec.bounds)
         return nval, sval, True
-
-    @staticmethod
-    def _tighten(ep: ExposedParam, pspec: Param) -> None:
-        lo, hi = pspec.bounds
-        if lo is not None:
-            b = np.broadcast_to(np.asarray(lo, float), ep.shape)
-            ep.min = b.copy() if ep.min is None else np.maximum(ep.min, b)
-        if hi is not None:
-            b = np.broadcast_to(np.asarray(hi, float), ep.shape)
-            ep.max = b.copy() if ep.max is None else np.minimum(ep.max, b)
 
     def _instantiate_subsystem(
         self,
@@ -459,40 +487,42 @@ class Flattener:
                 "remove the step from the subsystem or make them equal",
             )
         names = spec.names if spec.count else [""]
+        shapes = self._default_shapes(sub)
         paths = []
         for i, inst in enumerate(names):
             inst_path = _join(_join(path, spec.name), inst) if spec.count else _join(path, spec.name)
-            given: dict[str, tuple[Any, Any, Location]] = {}
+            given: dict[str, Given] = {}
             for pname, raw in spec.params.items():
                 loc = spec.param_locs[pname]
-                item = raw
-                if spec.count and self._per_instance(raw, spec.count, sub, pname):
-                    item = raw[i]
-                try:
-                    nval = np.asarray(_numeric(evaluate(item, num)), float)
-                    sval = evaluate(item, sym)
-                except ExprError as e:
-                    self.diag.error(loc, f"parameter {pname!r} of subsystem {spec.name!r}: {e.message}")
-                    continue
-                given[pname] = (nval, sval, loc)
+                item = (
+                    raw[i] if spec.count and self._per_instance(raw, spec.count, shapes.get(pname)) else raw
+                )
+                g = self._evaluate_given(item, num, sym, loc, f"{spec.name}.{pname}")
+                if g is not None:
+                    given[pname] = g
             self.instantiate(sub, inst_path, given, stack + [str(file)])
             paths.append(inst_path)
         return paths
 
     @staticmethod
-    def _per_instance(raw: Any, count: int, sub: Diagram, pname: str) -> bool:
+    def _per_instance(raw: Any, count: int, default_shape: tuple[int, ...] | None) -> bool:
+        """A list of ``count`` items is one value per instance unless the whole list has the
+        shape of the subsystem parameter's own default (a shared vector)."""
         if not isinstance(raw, list) or len(raw) != count:
             return False
-        own = sub.parameters.get(pname)
-        own_is_list = own is not None and isinstance(own.value, list)
-        return not own_is_list or all(isinstance(r, list) for r in raw)
+        if default_shape is None:
+            return True
+        try:
+            return np.shape(np.asarray(raw, dtype=object)) != default_shape
+        except ValueError:  # ragged: items of different shapes, so one per instance
+            return True
 
     # --- connections ------------------------------------------------------------------------
     def _connect(self, d: Diagram, path: str, local: dict[str, Any]) -> None:
         used: set[tuple[str, str]] = set()
         skipped: set[str] = set()
         for conn in d.connections:
-            src = self._source_refs(d, path, local, conn.source, conn.loc)
+            src = self._element_refs(d, path, local, conn.source, conn.loc, as_source=True)
             if src is None:
                 # Its targets are not reported as unconnected: the error above comes first.
                 skipped.update(t.block or t.port for t in conn.targets)
@@ -500,7 +530,7 @@ class Flattener:
             if conn.source.block is not None:
                 used.add((conn.source.block, conn.source.port))
             for tgt in conn.targets:
-                slots = self._target_slots(d, path, local, tgt, conn.loc)
+                slots = self._element_refs(d, path, local, tgt, conn.loc, as_source=False)
                 if slots is None or len(slots) != len(src):
                     skipped.add(tgt.block or tgt.port)
                 if slots is None:
@@ -512,8 +542,19 @@ class Flattener:
                         "select elements with [a:b] or fix the port widths",
                     )
                     continue
-                for slot, ref in zip(slots, src):
-                    self._assign(slot, ref, conn.loc, tgt)
+                twice = [
+                    i
+                    for i, (slot, ref) in enumerate(zip(slots, src))
+                    if not self._assign(slot, ref, conn.loc)
+                ]
+                if twice:
+                    first = self.driver_locs.get(slots[twice[0]])
+                    where = f" (first at line {first.line})" if first and first.line else ""
+                    self.diag.error(
+                        conn.loc,
+                        f"{tgt.text}{_elems(twice, len(slots))} is driven twice{where}",
+                        "an input takes exactly one source",
+                    )
         self._check_unconnected(d, path, local, used, skipped)
 
     def _ports_of(
@@ -637,49 +678,33 @@ class Flattener:
             return None
         return list(ep.select)
 
-    def _source_refs(
-        self, d: Diagram, path: str, local: dict[str, Any], ep: Endpoint, loc: Location
+    def _element_refs(
+        self, d: Diagram, path: str, local: dict[str, Any], ep: Endpoint, loc: Location, as_source: bool
     ) -> list[Ref] | None:
-        ports = self._ports_of(d, path, local, ep, loc, as_source=True)
+        """The selected elements of an endpoint: sources it reads, or slots it drives."""
+        ports = self._ports_of(d, path, local, ep, loc, as_source)
         if ports is None:
             return None
         refs: list[Ref] = [(*key, e) for key, width in ports for e in range(width)]
         idx = self._select(len(refs), ep, loc)
         return None if idx is None else [refs[i] for i in idx]
 
-    def _target_slots(
-        self, d: Diagram, path: str, local: dict[str, Any], ep: Endpoint, loc: Location
-    ) -> list[Ref] | None:
-        ports = self._ports_of(d, path, local, ep, loc, as_source=False)
-        if ports is None:
-            return None
-        slots: list[Ref] = [(*key, e) for key, width in ports for e in range(width)]
-        idx = self._select(len(slots), ep, loc)
-        return None if idx is None else [slots[i] for i in idx]
-
-    def _assign(self, slot: Ref, ref: Ref, loc: Location, tgt: Endpoint) -> None:
+    def _assign(self, slot: Ref, ref: Ref, loc: Location) -> bool:
+        """Drive ``slot`` from ``ref``; False when the slot already has a driver."""
         kind = slot[0]
         if kind == "b":
             _, bi, port, e = slot
             drv = self.drivers.setdefault((bi, port), [None] * self.blocks[bi].block.in_width[port])
             if drv[e] is not None:
-                self._twice(slot, loc, tgt, e)
-                return
+                return False
             drv[e] = ref
         else:
             table = self.alias if kind == "in" else self.outmap
             if slot in table:
-                self._twice(slot, loc, tgt, slot[3])
-                return
+                return False
             table[slot] = ref
         self.driver_locs[slot] = loc
-
-    def _twice(self, slot: Ref, loc: Location, tgt: Endpoint, e: int) -> None:
-        first = self.driver_locs.get(slot)
-        where = f" (first at line {first.line})" if first and first.line else ""
-        self.diag.error(
-            loc, f"{tgt.text} element {e} is driven twice{where}", "an input takes exactly one source"
-        )
+        return True
 
     def _check_unconnected(
         self, d: Diagram, path: str, local: dict[str, Any], used: set[tuple[str, str]], skipped: set[str]
@@ -709,14 +734,14 @@ class Flattener:
                     level = self.levels.get(ip)
                     if level is None:
                         continue
-                    label = f"{bname}[{spec.names[i]}]" if spec.count else bname
+                    label = f"{bname}.{spec.names[i]}" if spec.count else bname
                     for port, ps in level.inputs.items():
                         missing = [e for e in range(ps.width) if ("in", ip, port, e) not in self.alias]
                         if missing:
                             self.diag.error(
                                 spec.loc,
                                 f"input {label}.{port}{_elems(missing, ps.width)} is not connected",
-                                f"connect it, e.g. '- some.output -> {bname}.{port}'",
+                                f"connect it, e.g. '- some.output -> {label}.{port}'",
                             )
                 for port in self.levels[target[0]].outputs if target and target[0] in self.levels else {}:
                     if (bname, port) not in used:
@@ -748,6 +773,36 @@ class Flattener:
         return None
 
 
+@dataclass
+class Given:
+    """A parameter value handed to a diagram instance: numeric, symbolic, where it was written,
+    and whether it is a plain parameter name (a rename, which lends its bounds)."""
+
+    numeric: np.ndarray
+    symbolic: Any
+    loc: Location
+    is_name: bool = False
+
+
+def _tighten(ep: ExposedParam, lo: Any, hi: Any) -> None:
+    """Narrow an exposed parameter's bounds to ``lo``/``hi`` (None: no bound)."""
+    if lo is not None:
+        b = np.broadcast_to(np.asarray(lo, float), ep.shape)
+        ep.min = b.copy() if ep.min is None else np.maximum(ep.min, b)
+    if hi is not None:
+        b = np.broadcast_to(np.asarray(hi, float), ep.shape)
+        ep.max = b.copy() if ep.max is None else np.minimum(ep.max, b)
+
+
+def bound_violation(name: str, val: np.ndarray, lo: Any, hi: Any) -> str:
+    """A message when ``val`` leaves [lo, hi] (either may be None), else ''."""
+    if lo is not None and np.any(val < lo):
+        return f"parameter {name!r} = {_fmt(val)} is below its minimum {_fmt(lo)}"
+    if hi is not None and np.any(val > hi):
+        return f"parameter {name!r} = {_fmt(val)} is above its maximum {_fmt(hi)}"
+    return ""
+
+
 def _elems(missing: list[int], width: int) -> str:
     if width == 1 or len(missing) == width:
         return ""
@@ -765,17 +820,21 @@ def flatten(
     """Flatten the diagram at ``path``. ``overrides`` replaces top-level (or hierarchical) parameter
     values before compilation, as ``--set name=value`` does. Returns None when errors were found
     (they are in ``diag``)."""
-    registry.load_env_paths()
+    try:
+        registry.load_env_paths()
+    except Exception as e:  # a folder in ZEROG_BLOCK_PATH that is missing or fails to import
+        diag.error(Location("ZEROG_BLOCK_PATH"), f"cannot load user blocks: {type(e).__name__}: {e}")
+        return None
     fl = Flattener(diag, overrides)
     top = fl.load(Path(path), None)
     if top is None:
         return None
-    if step is not None:
-        if not (step > 0 and np.isfinite(step)):
-            diag.error(top.loc, f"step must be a positive number of seconds, got {step!r}")
-        top.step = step
-    if top.step is None:
+    if step is not None and not (step > 0 and np.isfinite(step)):
+        diag.error(Location("--step"), f"step must be a positive number of seconds, got {step!r}")
+        return None
+    if top.step is None and step is None:
         diag.error(top.loc, f"diagram {top.name!r} has no step", "add 'step: 1 ms' (the fixed step)")
+        return None
     fl.instantiate(top, "", {}, [str(Path(path).resolve())])
     for name in fl.overrides:
         diag.error(Location(str(path)), f"--set {name}: no such parameter", closest(name, fl.params))
@@ -793,7 +852,7 @@ def flatten(
         drivers=drivers,
         outputs=outputs,
         files=fl.files,
-        step=top.step or 1.0,
+        step=float(step if step is not None else top.step),  # type: ignore[arg-type]
         method=top.method,
         substeps=top.substeps,
     )

@@ -92,6 +92,7 @@ class Model:
     dependencies: dict[str, list[str]] = field(default_factory=dict)
     source_digest: str = ""  # hash of every diagram file and block source that went into it
     source_files: list[str] = field(default_factory=list)
+    baked_parameters: list[str] = field(default_factory=list)  # structural: fixed at compile time
 
     @property
     def nx(self) -> int:

@@ -18,9 +18,11 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from .diagram import closest
 from .model import Model, Variable
 
-CHUNK = 2000
+CHUNK = 1000
+MAX_STEPS = 100_000_000
 
 
 class SimulationError(ValueError):
@@ -84,23 +86,26 @@ class InputTable:
     def __init__(self, path: str | Path):
         self.path = Path(path)
         try:
-            with self.path.open(newline="") as f:
-                rows = list(csv.reader(f))
-        except OSError as e:
+            with self.path.open(newline="", encoding="utf-8") as f:
+                rows = [r for r in csv.reader(f) if any(c.strip() for c in r)]
+        except (OSError, UnicodeDecodeError) as e:
             raise SimulationError(f"{path}: cannot read input file: {e}") from None
         if len(rows) < 2:
             raise SimulationError(f"{path}: an input CSV needs a header and at least one row")
         self.header = [h.strip() for h in rows[0]]
         if self.header[0].lower() not in ("time", "t"):
             raise SimulationError(f"{path}:1: the first column must be 'time', got {self.header[0]!r}")
-        try:
-            self.data = np.array([[float(v) for v in r] for r in rows[1:] if r], dtype=float)
-        except ValueError as e:
-            raise SimulationError(f"{path}: non-numeric value ({e})") from None
-        if self.data.shape[1] != len(self.header):
-            raise SimulationError(
-                f"{path}: rows have {self.data.shape[1]} values for {len(self.header)} columns"
-            )
+        values = []
+        for line, r in enumerate(rows[1:], start=2):
+            if len(r) != len(self.header):
+                raise SimulationError(f"{path}:{line}: {len(r)} values for {len(self.header)} columns")
+            try:
+                values.append([float(v) for v in r])
+            except ValueError as e:
+                raise SimulationError(f"{path}:{line}: non-numeric value ({e})") from None
+        self.data = np.array(values, dtype=float)
+        if not np.all(np.isfinite(self.data)):
+            raise SimulationError(f"{path}: values must be finite")
         if np.any(np.diff(self.data[:, 0]) < 0):
             raise SimulationError(f"{path}: time must not decrease")
 
@@ -138,6 +143,10 @@ def parameter_vector(
     """The model's parameter vector with ``params`` applied (each checked against its bounds)."""
     p = model.default_parameters() if base is None else base.copy()
     for name, value in (params or {}).items():
+        if name in model.baked_parameters:
+            raise SimulationError(
+                f"parameter {name!r} is structural (fixed when the diagram is compiled); change it with --set"
+            )
         var = _find(model.parameters, name, "parameter")
         why = var.check(value)
         if why:
@@ -150,11 +159,26 @@ def _find(vars: list[Variable], name: str, what: str) -> Variable:
     for v in vars:
         if v.name == name:
             return v
-    import difflib
+    hint = closest(name, [v.name for v in vars])
+    raise SimulationError(f"unknown {what} {name!r}" + (f"; {hint}" if hint else ""))
 
-    m = difflib.get_close_matches(name, [v.name for v in vars], n=1)
-    hint = f"; did you mean {m[0]!r}?" if m else ""
-    raise SimulationError(f"unknown {what} {name!r}{hint}")
+
+def _call_input(f: Callable[..., Any], t: np.ndarray, var: Variable) -> np.ndarray:
+    """Values (n, width) of an input given as a function of time, vectorised or not."""
+    n, w = len(t), var.size
+    try:
+        vals = np.asarray(f(t), float)
+    except (TypeError, ValueError):  # not vectorised (e.g. uses `if t > ...`): call per sample
+        vals = np.array([np.asarray(f(float(tk)), float).reshape(-1) for tk in t])
+    if vals.shape == (n, w) or (w == 1 and vals.shape == (n,)):
+        return vals.reshape(n, w)
+    if vals.shape == (w, n):
+        return vals.T
+    if vals.size == w:  # a constant
+        return np.broadcast_to(vals.reshape(-1), (n, w))
+    raise SimulationError(
+        f"input {var.name!r}: the function returned shape {vals.shape}; expected ({n}, {w})"
+    )
 
 
 def input_matrix(model: Model, inputs: Mapping[str, Any] | None, k0: int, n: int) -> np.ndarray:
@@ -164,25 +188,18 @@ def input_matrix(model: Model, inputs: Mapping[str, Any] | None, k0: int, n: int
     for name, spec in (inputs or {}).items():
         var = _find(model.inputs, name, "input")
         if callable(spec):
-            try:
-                vals = np.asarray(spec(t), float)
-            except TypeError:
-                vals = np.array([np.asarray(spec(tk), float) for tk in t])
-            vals = (
-                vals.reshape(n, -1)
-                if vals.size == n * var.size
-                else np.broadcast_to(vals.reshape(-1), (n, var.size))
-            )
+            vals = _call_input(spec, t, var)
         else:
             arr = np.asarray(spec, float)
-            if arr.ndim == 2 or (arr.ndim == 1 and arr.size != var.size):
+            if arr.ndim == 2 or (arr.ndim == 1 and var.size == 1 and arr.size > 1):
                 rows = arr.reshape(arr.shape[0], -1)
                 if rows.shape[1] != var.size:
                     raise SimulationError(f"input {name!r} has {rows.shape[1]} columns; it takes {var.size}")
-                idx = np.minimum(k0 + np.arange(n), rows.shape[0] - 1)
-                vals = rows[idx]
-            else:
+                vals = rows[np.minimum(k0 + np.arange(n), rows.shape[0] - 1)]
+            elif arr.size == var.size:
                 vals = np.broadcast_to(arr.reshape(-1), (n, var.size))
+            else:
+                raise SimulationError(f"input {name!r} takes {var.size} value(s), got {arr.size}")
         if not np.all(np.isfinite(vals)):
             raise SimulationError(f"input {name!r} is not finite at some step")
         U[var.slice, :] = vals.T
@@ -199,6 +216,17 @@ def _stepper(model: Model) -> ca.Function:
     return ca.Function("stepper", [x, ca.vertcat(u, k), p], [xn, y])
 
 
+def _schedule(
+    changes: Sequence[tuple[int, Mapping[str, Any]]], n_steps: int
+) -> list[tuple[int, dict[str, Any]]]:
+    out = []
+    for k, values in changes:
+        if isinstance(k, bool) or not float(k).is_integer() or not 0 <= k <= n_steps:
+            raise SimulationError(f"a parameter change needs a whole step index in 0..{n_steps}, got {k!r}")
+        out.append((int(k), dict(values)))
+    return sorted(out, key=lambda c: c[0])
+
+
 def simulate_model(
     model: Model,
     stop_time: float,
@@ -207,48 +235,51 @@ def simulate_model(
     changes: Sequence[tuple[int, Mapping[str, Any]]] = (),
     progress: bool = False,
 ) -> SimResult:
-    """Simulate ``model`` from t = 0 to ``stop_time`` (inclusive) at its step.
+    """Simulate ``model`` from t = 0 to the last step at or before ``stop_time``.
 
     ``inputs`` maps input names to constants, per-step arrays (N+1, width) or functions of time
-    (also vectorised over a time array); ``params`` sets parameters before the start;
+    (vectorised over a time array, or of one float); ``params`` sets parameters before the start;
     ``changes`` is a list of (step index, {parameter: value}) applied before that step, as the
-    console does between two steps."""
-    if not (stop_time >= 0 and math.isfinite(stop_time)):
-        raise SimulationError(f"stop time must be a finite number >= 0, got {stop_time!r}")
+    console does between two steps (a change at step 0 also reaches the initial state)."""
+    if not (stop_time >= 0 and math.isfinite(stop_time)) or stop_time / model.step > MAX_STEPS:
+        raise SimulationError(
+            f"stop time must be a number in 0..{MAX_STEPS * model.step:g} s, got {stop_time!r}"
+        )
     inputs_map: Mapping[str, Any] | None = (
         inputs.for_model(model) if isinstance(inputs, InputTable) else inputs
     )
-    n_steps = int(round(stop_time / model.step))
+    n_steps = int(math.floor(stop_time / model.step + 1e-9))
+    pending = _schedule(changes, n_steps)
     p = parameter_vector(model, params)
-    schedule = sorted((int(k), dict(v)) for k, v in changes)
-    for k, _ in schedule:
-        if not 0 <= k <= n_steps:
-            raise SimulationError(f"parameter change at step {k} is outside 0..{n_steps}")
+    while pending and pending[0][0] == 0:
+        p = parameter_vector(model, pending.pop(0)[1], p)
     x = np.asarray(model.initial(p), float).reshape(-1)
     Y = np.zeros((model.ny, n_steps + 1))
     stepper = _stepper(model)
+    accumulators: dict[
+        int, Any
+    ] = {}  # building a mapaccum costs about as much as running it: once per length
     bar = None
     if progress and n_steps > CHUNK:
         from tqdm import tqdm
 
         bar = tqdm(total=n_steps, unit="step", desc=f"simulate {model.name}", leave=False)
-    bounds = sorted({0, n_steps, *[k for k, _ in schedule], *range(0, n_steps, CHUNK)})
-    pending = list(schedule)
+    bounds = sorted({0, n_steps, *[k for k, _ in pending], *range(0, n_steps, CHUNK)})
     for a, b in zip(bounds[:-1], bounds[1:]):
         while pending and pending[0][0] <= a:
             p = parameter_vector(model, pending.pop(0)[1], p)
         n = b - a
         U = np.vstack([input_matrix(model, inputs_map, a, n), (a + np.arange(n)).reshape(1, -1)])
-        acc = stepper.mapaccum("acc", n)
-        X, Yc = acc(x, U, p)
-        X = np.asarray(X, float).reshape(model.nx, n)
+        if n not in accumulators:
+            accumulators[n] = stepper.mapaccum("acc", n)
+        X, Yc = accumulators[n](x, U, p)
         Y[:, a:b] = np.asarray(Yc, float).reshape(model.ny, n)
         if model.nx:
-            x = X[:, -1]
+            x = np.asarray(X, float).reshape(model.nx, n)[:, -1]
         if bar:
             bar.update(n)
-    while pending and pending[0][0] <= n_steps:
-        p = parameter_vector(model, pending.pop(0)[1], p)
+    for _, values in pending:  # changes at the last step act on its output
+        p = parameter_vector(model, values, p)
     u_last = input_matrix(model, inputs_map, n_steps, 1)[:, 0]
     Y[:, n_steps] = np.asarray(model.output(x, u_last, p, float(n_steps)), float).reshape(-1)
     if bar:

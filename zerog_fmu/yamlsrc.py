@@ -55,8 +55,27 @@ class _Builder:
     def __init__(self, file: str):
         self.file = file
         self.loader = yaml.SafeLoader("")
+        self.active: set[int] = set()  # nodes being built: an alias back into one is a cycle
 
     def build(self, node: yaml.Node) -> Any:
+        if id(node) in self.active:
+            raise DiagramError(Diagnostic(_loc(self.file, node.start_mark), "a YAML alias refers to itself"))
+        if isinstance(node, (yaml.MappingNode, yaml.SequenceNode)):
+            self.active.add(id(node))
+            try:
+                return self._collection(node)
+            finally:
+                self.active.discard(id(node))
+        try:
+            return self.loader.construct_object(node, deep=True)
+        except yaml.constructor.ConstructorError:
+            raise
+        except (ValueError, TypeError, OverflowError) as e:
+            raise DiagramError(
+                Diagnostic(_loc(self.file, node.start_mark), f"YAML: cannot read value: {e}")
+            ) from None
+
+    def _collection(self, node: yaml.Node) -> Any:
         if isinstance(node, yaml.MappingNode):
             m = YMap()
             m.loc = _loc(self.file, node.start_mark)
@@ -83,7 +102,7 @@ class _Builder:
             lst.loc = _loc(self.file, node.start_mark)
             lst._item_locs = [_loc(self.file, n.start_mark) for n in node.value]
             return lst
-        return self.loader.construct_object(node, deep=True)
+        raise AssertionError("not a collection")
 
 
 def loads(text: str, file: str = "<string>") -> Any:

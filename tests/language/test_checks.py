@@ -106,7 +106,7 @@ def test_unconnected_input(write):
 def test_input_driven_twice(write):
     p = write("twice.yaml", GOOD.replace("  - g.y -> y\n", "  - g.y -> y\n  - u -> g.u\n"))
     assert only_error(p) == (
-        f"{p}:10:5: error: g.u element 0 is driven twice (first at line 8); an input takes exactly one source"
+        f"{p}:10:5: error: g.u is driven twice (first at line 8); an input takes exactly one source"
     )
 
 

@@ -6,7 +6,6 @@ Exit status 0 when no file has an error (warnings do not fail), 1 otherwise.
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from zerog_fmu import yamlsrc
@@ -40,13 +39,13 @@ def check_file(path: str | Path) -> Diagnostics:
 
 
 def run(args: argparse.Namespace) -> int:
-    from zerog_fmu.blocks import registry
+    from .simulate import load_block_folder
 
     for folder in args.blocks:
         try:
-            registry.load_folder(folder)
-        except FileNotFoundError as e:
-            print(f"{folder}: error: {e}", file=sys.stderr)
+            load_block_folder(folder)
+        except DiagramError as e:
+            print(e)
             return 1
     n_err = 0
     for path in args.paths:

@@ -30,11 +30,23 @@ def add_model_arguments(parser: argparse.ArgumentParser) -> None:
 def model_from_args(args: argparse.Namespace) -> Any:
     """Compile the diagram named by ``add_model_arguments``' options; raises DiagramError."""
     from zerog_fmu.assemble import compile_diagram
-    from zerog_fmu.blocks import registry
 
     for folder in args.blocks:
-        registry.load_folder(folder)
+        load_block_folder(folder)
     return compile_diagram(args.diagram, parse_assignments(args.set), step=args.step)
+
+
+def load_block_folder(folder: str) -> None:
+    """Import a ``--blocks`` folder; any failure (missing, syntax error) is a DiagramError naming it."""
+    from zerog_fmu.blocks import registry
+    from zerog_fmu.diagnostics import Diagnostic, Location
+
+    try:
+        registry.load_folder(folder)
+    except Exception as e:
+        raise DiagramError(
+            Diagnostic(Location(folder), f"cannot load user blocks: {type(e).__name__}: {e}")
+        ) from None
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -69,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
     except DiagramError as e:
         print(e, file=sys.stderr)
         return 1
-    except (SimulationError, ValueError, FileNotFoundError) as e:
+    except (SimulationError, ValueError, OSError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
     if not args.quiet:

@@ -1,0 +1,91 @@
+"""Figures of merit of an emulation run (seed ch. 2), on sampled signals.
+
+All signals are arrays with one row per sample t_k = k h (k = 0..N) and one column per element.
+
+- ``relative_error(actual, desired)`` = sqrt(sum_k |d_k - a_k|^2) / sqrt(sum_k |d_k|^2): the seed's
+  e = |qd - q'| / |qd| taken as a ratio of norms over the whole run (every sample, every column),
+  i.e. the RMS error over the RMS of the desired signal. The seed calls its figure the "average
+  relative error" without saying how it averages; this form does not blow up where qd crosses
+  zero, and equals the seed's pointwise ratio when the error is proportional to qd.
+- ``mean_pointwise_error(actual, desired, threshold)`` = the mean over the samples with
+  |d_k| > threshold max_k |d_k| of |d_k - a_k| / |d_k|: the seed's ratio sample by sample,
+  averaged in time where the desired signal is not negligible (reported beside the first).
+- ``kinetic_error(v, v_ideal, M)`` = sqrt(sum_k e_k^T M_k e_k) / sqrt(sum_k v_k^T M_k v_k),
+  e = v - v_ideal: the relative error of a twist [v; w] (m/s and rad/s) weighted by the inertia
+  M_k = diag(m I, I_k) of the ideal body, so that linear and angular velocity add up consistently
+  (in kinetic energy); the emulation error.
+- ``smoothed(x, step, corner)``: x through a zero-phase second-order Butterworth low-pass of corner
+  ``corner`` Hz (forward and backward), to split an error into its slow part (drift, lag) and its
+  fast part (vibration).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+
+def _rows(x: Any) -> np.ndarray:
+    a = np.asarray(x, float)
+    return a.reshape(len(a), -1)
+
+
+def _check(actual: np.ndarray, desired: np.ndarray) -> None:
+    if actual.shape != desired.shape:
+        raise ValueError(f"signals of different shapes: {actual.shape} and {desired.shape}")
+
+
+def relative_error(actual: Any, desired: Any) -> float:
+    """sqrt(sum |desired - actual|^2) / sqrt(sum |desired|^2) over every sample and column;
+    nan when the desired signal is zero throughout."""
+    a, d = _rows(actual), _rows(desired)
+    _check(a, d)
+    scale = float(np.linalg.norm(d))
+    return float(np.linalg.norm(d - a)) / scale if scale > 0 else float("nan")
+
+
+def per_column_error(actual: Any, desired: Any) -> list[float]:
+    """``relative_error`` of each column on its own."""
+    a, d = _rows(actual), _rows(desired)
+    _check(a, d)
+    return [relative_error(a[:, j], d[:, j]) for j in range(a.shape[1])]
+
+
+def mean_pointwise_error(actual: Any, desired: Any, threshold: float = 0.1) -> float:
+    """Mean over samples with |d_k| > threshold max |d| of |d_k - a_k| / |d_k| (row norms)."""
+    a, d = _rows(actual), _rows(desired)
+    _check(a, d)
+    size = np.linalg.norm(d, axis=1)
+    keep = size > threshold * size.max() if size.size and size.max() > 0 else np.zeros(len(d), bool)
+    if not keep.any():
+        return float("nan")
+    return float(np.mean(np.linalg.norm(d[keep] - a[keep], axis=1) / size[keep]))
+
+
+def spacecraft_metric(mass: float, inertia_body: Any, attitude: Any) -> np.ndarray:
+    """M_k = diag(m I, R_k I_b R_k^T) (N, 6, 6) for the attitudes R_k (N, 9 row-major or N, 3, 3)."""
+    R = np.asarray(attitude, float).reshape(-1, 3, 3)
+    M = np.zeros((len(R), 6, 6))
+    M[:, :3, :3] = mass * np.eye(3)
+    M[:, 3:, 3:] = R @ np.asarray(inertia_body, float) @ R.transpose(0, 2, 1)
+    return M
+
+
+def kinetic_error(v: Any, v_ideal: Any, M: np.ndarray) -> float:
+    """sqrt(sum_k e_k^T M_k e_k) / sqrt(sum_k v_ideal_k^T M_k v_ideal_k), e = v - v_ideal."""
+    a, d = _rows(v), _rows(v_ideal)
+    _check(a, d)
+    e = a - d
+    num = float(np.einsum("ki,kij,kj->", e, M, e))
+    den = float(np.einsum("ki,kij,kj->", d, M, d))
+    return float(np.sqrt(num / den)) if den > 0 else float("nan")
+
+
+def smoothed(x: Any, step: float, corner: float) -> np.ndarray:
+    """Zero-phase second-order Butterworth low-pass (corner [Hz]) of each column, forward and back."""
+    from scipy.signal import butter, sosfiltfilt
+
+    a = _rows(x)
+    sos = butter(2, corner, fs=1.0 / step, output="sos")
+    return sosfiltfilt(sos, a, axis=0) if len(a) > 12 else a.copy()
