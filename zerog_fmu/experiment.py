@@ -404,8 +404,8 @@ def write_figures(
         _panels(
             t,
             [
-                (signals["fe"], "applied fe", "tab:blue"),
                 (signals["fe_est"], "sensed by the Master", "tab:orange"),
+                (signals["fe"], "applied fe", "tab:blue"),
             ],
             WRENCH_LABELS,
             f"{scenario}: external force-moments at the prototype's centre of mass (world)",

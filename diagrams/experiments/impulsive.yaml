@@ -1,0 +1,70 @@
+# The emulation experiment with impulsive force-moments (seed 2.1, Figs. 2.1-2.3), closed in one diagram for the Python
+# reference simulation (`zerog experiment impulsive`):
+#
+#   scenario.fe -> plant.fe                  the push on the prototype
+#   plant.q, w, tauI, fs -> master           the robot's measurements (from state: no algebraic loop)
+#   master.u -> plant.u                      the valve commands
+#
+# The outputs are what the experiment's metrics and figures read: the push, the measurements, the
+# Master's desired signals and estimates, and the plant's truth.
+diagram: experiment_impulsive
+description: "zero-gravity emulation, impulsive force-moments (seed 2.1, Figs. 2.1-2.3): Master + simulated Titan II"
+step: 1 ms
+
+outputs:
+  fe:       {width: 6, unit: "N, N m", description: "external wrench on the prototype, world"}
+  q:        {width: 6, unit: rad, description: measured joint angles}
+  w:        {width: 6, unit: rad/s, description: measured joint rates}
+  tauI:     {width: 6, unit: N m, description: actuator torques}
+  fs:       {width: 6, unit: "N, N m", description: JR3 reading}
+  u:        {width: 6, description: valve commands}
+  v_desired: {width: 6, unit: "m/s, rad/s", description: "the trajectory generator's twist (1.3)"}
+  qd:       {width: 6, unit: rad/s, description: desired joint rates}
+  tauId:    {width: 6, unit: N m, description: desired actuator torques}
+  w_f:      {width: 6, unit: rad/s, description: filtered joint rates}
+  fe_est:   {width: 6, unit: "N, N m", description: sensed external wrench}
+  K1:       {width: 6, unit: N m s/rad, description: scheduled velocity-loop gains}
+  velocity_estimates: {width: 24, description: "per joint [m^, c^, Fc^, g^]"}
+  torque_estimates:   {width: 18, description: "per joint [Q^, P^, L^]"}
+  manipulability: {width: 1, description: "|det J|"}
+  p_emulated: {width: 3, unit: m, description: "the generator's position of the emulated spacecraft"}
+  q_true:   {width: 6, unit: rad, description: true joint angles}
+  w_true:   {width: 6, unit: rad/s, description: true joint rates}
+  v_true:   {width: 6, unit: "m/s, rad/s", description: "true twist of the prototype's centre of mass, world"}
+  p_true:   {width: 3, unit: m, description: "true position of the prototype's centre of mass, world"}
+  attitude: {width: 9, description: "true prototype attitude, row-major"}
+  fs_true:  {width: 6, unit: "N, N m", description: "JR3 wrench without offsets and noise"}
+
+blocks:
+  scenario: {type: subsystem, diagram: ../scenarios/impulsive.yaml}
+  plant:    {type: subsystem, diagram: ../plant.yaml}
+  master:   {type: subsystem, diagram: ../master.yaml}
+  unused:   {type: Terminator, description: "master monitoring signals not recorded here", params: {width: 16}}
+
+connections:
+  - scenario.fe -> plant.fe, fe
+  - plant.q -> master.q, q
+  - plant.w -> master.w, w
+  - plant.tauI -> master.tauI, tauI
+  - plant.fs -> master.fs, fs
+  - master.u -> plant.u, u
+  - master.v -> v_desired
+  - master.qd -> qd
+  - master.tauId -> tauId
+  - master.w_f -> w_f
+  - master.fe_est -> fe_est
+  - master.K1 -> K1
+  - master.velocity_estimates -> velocity_estimates
+  - master.torque_estimates -> torque_estimates
+  - master.manipulability -> manipulability
+  - master.p_emulated -> p_emulated
+  - master.damping -> unused.u[0]
+  - master.p_com -> unused.u[1:4]
+  - master.fs_static -> unused.u[4:10]
+  - master.at_limit -> unused.u[10:16]
+  - plant.q_true -> q_true
+  - plant.w_true -> w_true
+  - plant.v_true -> v_true
+  - plant.p_true -> p_true
+  - plant.attitude -> attitude
+  - plant.fs_true -> fs_true

@@ -1,0 +1,224 @@
+# The real-time Master of the zero-gravity emulation (seed ch. 4, Figs. 4.4-4.5), run at 1 kHz.
+#
+#   q, w, tauI, fs (the robot's measurements)
+#     -> kinematics: prototype attitude R, centre-of-mass Jacobian J (Titan II, assumed DH table
+#        of the block library), at the link angles q - compliance tauI (= q for rigid joints)
+#     -> gravity compensation (1.4): fe_est = gp + A^T (fs - f0), the sensed external wrench
+#     -> trajectory generator (1.3): (Ms - Mp) v' + (Cs - Cp) v = fe_est, integrated to v
+#     -> damped inverse: qd = J^-1 v, qd' = J^-1 v' (bounded near singularities); a joint at
+#        its limit is not driven further
+#     -> six joint controllers (1.8)-(1.9), one subsystem array, with feed-forward of the
+#        manipulator's gravity model (seed ch. 3) and direct compensation of the push (left open
+#        by the seed): J^T fe, fe ~ Ms (Ms - Mp)^-1 fe_est, times compensation_gain
+#     -> u, the six valve commands
+#
+# Additions to the seed's design, each switchable: the push compensation (mode_compensation), a
+# Coulomb friction model fed forward on the desired rate (joints.<name>.Fc_ff, 0 for none) and
+# the joints' compliance (joint_compliance, 0 for rigid joints).
+#
+# Operation modes are the Console's switches (tunable parameters mode_*); per-joint gains are the
+# Console's joint blocks (joints.<name>.<parameter>). Joint order everywhere: Azimuth, Shoulder,
+# Elbow, Pitch, Yaw, Wrist. Frames (zerog_fmu.blocks.rigidbody): world = robot base, z up; twists
+# [v; w] and wrenches [f; n] of the prototype's centre of mass in world coordinates.
+diagram: master
+description: "zero-gravity emulation Master: kinematics, gravity compensation (1.4), trajectory generator (1.3), adaptive joint control (1.8)-(1.9)"
+step: 1 ms
+
+parameters:
+  # --- operation modes (Console switches) ---
+  mode_valves:       {value: 1, min: 0, max: 1, tunable: true, description: "1: valves commanded; 0: every valve closed (hold), estimates frozen"}
+  mode_emulation:    {value: 1, min: 0, max: 1, tunable: true, description: "1: the sensed wrench drives the trajectory generator; 0: it is ignored and v keeps its value"}
+  mode_adaptation:   {value: 1, min: 0, max: 1, tunable: true, description: "1: adaptation on; 0: every estimate frozen"}
+  mode_compensation: {value: 1, min: 0, max: 1, tunable: true, description: "1: direct compensation of the estimated push J^T fe in (1.8) (left open by the seed)"}
+  compensation_gain: {value: 0.5, min: 0, max: 1, tunable: true, description: "share of the estimated push compensated directly (1 cancels the prototype's inertia too, which destabilises the light joints)"}
+  mode_gravity_model: {value: 1, min: 0, max: 1, tunable: true, description: "1: the manipulator gravity model feeds forward (seed ch. 3); 0: g^ adapts it all"}
+
+  # --- the prototype, as identified (seed 1.4; `zerog identify`) ---
+  prototype_mass:  {value: 9.0, min: 0.1, max: 100, unit: kg, description: "prototype mass m (set before a run: the inertias follow it)"}
+  prototype_com:   {value: [0.0, 0.0, 0.25], unit: m, description: "prototype centre of mass c, sensor coordinates"}
+  sensor_offsets:  {value: [1.5, -2.0, 3.0, 0.10, -0.05, 0.08], unit: "N, N m", tunable: true, description: "JR3 offsets f0 [f; n]"}
+
+  # --- the emulated spacecraft and the prototype's shape: octagonal cylinders of the same size ---
+  body_radius:     {value: 0.2, min: 0.01, unit: m, description: "octagon circumradius (0.4 m across corners), both bodies (assumed)"}
+  body_length:     {value: 0.5, min: 0.01, unit: m, description: "cylinder length along the sensor z axis, both bodies (assumed)"}
+  satellite_mass:  {value: 150.0, min: 1, unit: kg, description: "mass of the emulated satellite Ms (seed 2.1: 150 kg; set before a run: the inertias follow it)"}
+  # Uniform solid regular octagonal prism: Izz = m R^2 (1 + 2 cos^2(pi/8)) / 6, Ixx = Iyy = Izz / 2 + m L^2 / 12;
+  # same dimensions, so the inertia scales with the mass.
+  unit_Izz: body_radius**2*(1 + 2*cos(pi/8)**2)/6
+  unit_Ixx: unit_Izz/2 + body_length**2/12
+  satellite_inertia: diag([satellite_mass*unit_Ixx, satellite_mass*unit_Ixx, satellite_mass*unit_Izz])
+  prototype_inertia: diag([prototype_mass*unit_Ixx, prototype_mass*unit_Ixx, prototype_mass*unit_Izz])
+
+  # --- kinematics ---
+  joint_compliance: {value: [0, 0, 0, 0, 0, 0], min: 0, unit: rad/(N m), tunable: true, description: "1 / joint stiffness: the kinematics uses q - compliance tauI, the link angles of flexible joints whose resolvers sit on the actuator side (0: rigid)"}
+
+  # --- damped inverse qd = J^-1 v ---
+  damping_max:     {value: 0.05, min: 0, tunable: true, description: damping lambda at a singularity}
+  damping_threshold: {value: 0.12, min: 1e-9, tunable: true, description: "manipulability |det J| below which damping grows"}
+  joint_speed_limit: {value: "[deg(64), deg(64), deg(64), deg(90), deg(90), deg(360)]", unit: rad/s, tunable: true, description: "qd is scaled down (direction kept) so that no joint exceeds its limit"}
+
+inputs:
+  q:    {width: 6, unit: rad, description: "joint angles (resolvers), Azimuth .. Wrist"}
+  w:    {width: 6, unit: rad/s, description: joint rates (rate sensors)}
+  tauI: {width: 6, unit: N m, description: actuator torques (from the chamber pressures)}
+  fs:   {width: 6, unit: "N, N m", description: "JR3 wrench [f; n] of the prototype on the sensor, sensor coordinates"}
+
+outputs:
+  u:      {width: 6, description: valve commands}
+  v:      {width: 6, unit: "m/s, rad/s", description: "desired twist of the prototype's centre of mass (trajectory generator), world"}
+  qd:     {width: 6, unit: rad/s, description: "desired joint rates J^-1 v"}
+  tauId:  {width: 6, unit: N m, description: desired actuator torques (1.8)}
+  w_f:    {width: 6, unit: rad/s, description: filtered joint rates used by the controllers}
+  fe_est: {width: 6, unit: "N, N m", description: "sensed external wrench gp + A^T (fs - f0) at the centre of mass, world"}
+  K1:     {width: 6, unit: N m s/rad, description: scheduled velocity-loop gains}
+  velocity_estimates: {width: 24, description: "per joint [m^, c^, Fc^, g^], Azimuth first"}
+  torque_estimates:   {width: 18, description: "per joint [Q^, P^, L^], Azimuth first"}
+  manipulability:     {width: 1, description: "|det J|: small near a singularity"}
+  damping:            {width: 1, description: damping lambda of the inverse in use}
+  p_com:              {width: 3, unit: m, description: "measured position of the prototype's centre of mass, world"}
+  p_emulated:         {width: 3, unit: m, description: "position of the emulated spacecraft (the generator's integral of v), world"}
+  fs_static:          {width: 6, unit: "N, N m", description: "JR3 reading expected at rest in this pose, f0 - A^-T gp (seed Figs. 1.2-1.3)"}
+  at_limit:           {width: 6, description: "+1 / -1 where a joint is at its upper / lower limit"}
+
+blocks:
+  # --- kinematics and the sensed wrench (Fig. 4.4) ---
+  link_angles:
+    type: Expression
+    description: "q - compliance tauI: the links' angles behind flexible joints (the joints' deflection under load)"
+    params: {formula: "q - c*tauI", inputs: "q, tauI, c", input_widths: 6, width: 6}
+  compliance: {type: Constant, params: {value: joint_compliance}}
+  kinematics:
+    type: TitanKinematics
+    description: Titan II forward kinematics and centre-of-mass Jacobian (assumed DH table, block default)
+    params: {c: prototype_com}
+  gravity_compensation:
+    type: PrototypeGravity
+    description: "(1.4): removes the prototype's weight and the JR3 offsets from fs"
+    params: {m: prototype_mass, c: prototype_com, f0: sensor_offsets}
+  emulation_switch:
+    type: Gain
+    description: "Console switch: the sensed wrench reaches the trajectory generator only in emulation mode"
+    params: {K: mode_emulation, width: 6}
+  trajectory:
+    type: TrajectoryGenerator
+    description: "(1.3), with the prototype's measured attitude for the inertia matrices"
+    params:
+      ms: satellite_mass
+      Is: satellite_inertia
+      mp: prototype_mass
+      Ip: prototype_inertia
+      measured_attitude: 1
+  inverse:
+    type: DampedInverse
+    description: "qd = J^-1 v (Problem 1), damped near singularities, scaled to the speed limits"
+    params: {lambda_max: damping_max, w_threshold: damping_threshold, qd_max: joint_speed_limit}
+  acceleration_inverse:
+    type: DampedInverse
+    description: "qd' = J^-1 v' (the J' qd term is negligible at these speeds)"
+    params: {lambda_max: damping_max, w_threshold: damping_threshold, qd_max: [1e3, 1e3, 1e3, 1e3, 1e3, 1e3]}
+  limit_guard:
+    type: Expression
+    description: "safety: a joint at a limit is not driven further into it (its qd is zeroed)"
+    params: {formula: "qd*(1 - (limit*qd > 0))", inputs: "qd, limit", input_widths: 6, width: 6}
+  push_estimate:
+    type: Gain
+    description: "the external push fe ~ Ms (Ms - Mp)^-1 fe_est (exact for bodies of one shape, whose inertias scale with the mass)"
+    params: {K: compensation_gain*satellite_mass/(satellite_mass - prototype_mass), width: 6}
+  wrench_torques:
+    type: JointTorqueFromWrench
+    description: "J^T fe: the push's torque on each joint, for its direct compensation"
+  gravity_model:
+    type: ManipulatorGravity
+    description: "the manipulator's gravity model (seed ch. 3), plus the prototype's weight unless the sensed wrench is compensated directly"
+    params: {c: prototype_com, payload_mass: prototype_mass}
+  gravity_switch:
+    type: Gain
+    params: {K: mode_gravity_model, width: 6}
+
+  unused_fs_com:    {type: Terminator, params: {width: 6}}
+  unused_attitude:  {type: Terminator, description: "the generator's own attitude (the measured one is used)", params: {width: 9}}
+  unused_p_sensor:  {type: Terminator, params: {width: 3}}
+  unused_scalars:   {type: Terminator, description: "the inverses' other monitoring signals", params: {width: 3}}
+
+  # --- Console switches as signals ---
+  valves:       {type: Constant, params: {value: mode_valves*ones(6)}}
+  adaptation:   {type: Constant, params: {value: mode_adaptation*ones(6)}}
+  compensation: {type: Constant, params: {value: mode_compensation*ones(6)}}
+
+  # --- the six joint controllers (Fig. 4.5), one value per joint ---
+  # Tuning rule (imperfections on): with m the joint's effective inertia at the home pose (links and
+  # prototype: 47, 41.6, 23.6, 6.0, 3.4, 0.18 kg m^2), K1 = 80 m at speed (a velocity-loop bandwidth
+  # of 80 rad/s), 1.5 times that at rest; the gravity and Coulomb adaptations act as an integral
+  # action of gain lg + lF when the joint moves, so lg = lF = K1^2 / (3.92 m) gives a damping ratio
+  # of about 0.7 (the seed's "high adaptation gains" without its oscillations); lm = lc = lg / 10.
+  # The torque loop runs at K2 = 400 1/s, the rate filter's low-pass at 25 Hz. Initial estimates
+  # are 80 % of the plant's values; the friction model Fc_ff is 80 % of the plant's Coulomb friction.
+  joints:
+    type: subsystem
+    diagram: subsystems/joint_controller.yaml
+    count: 6
+    names: [azimuth, shoulder, elbow, pitch, yaw, wrist]
+    params:
+      K1_min:  [3760, 3328, 1888, 480, 272, 14.4]
+      K1_max:  [5640, 4992, 2832, 720, 408, 21.6]
+      w_K1:    [0.05, 0.05, 0.05, 0.05, 0.05, 0.05]
+      b:       [200, 200, 200, 200, 200, 200]
+      lm:      [7673, 6792, 3853, 980, 555, 29.4]
+      lc:      [7673, 6792, 3853, 980, 555, 29.4]
+      lF:      [76730, 67920, 38530, 9796, 5551, 294]
+      lg:      [76730, 67920, 38530, 9796, 5551, 294]
+      m0:      [37.6, 33.3, 18.9, 4.8, 2.72, 0.144]
+      c0:      [160, 160, 120, 16, 16, 8]
+      Fc0:     [0, 0, 0, 0, 0, 0]
+      Fc_ff:   [120, 232, 120, 52, 32, 2.4]
+      tauId0:  [0, 408.7, 219.3, 93.1, 0, 0]
+      rate_limit:  [20, 20, 20, 20, 20, 20]
+      rate_corner: [157, 157, 157, 157, 157, 157]
+      K2:      [400, 400, 400, 400, 400, 400]
+      lQ:      [6400, 6400, 5000, 1720, 1720, 1000]
+      lP:      [3860, 3860, 3000, 740, 740, 110]
+      Q0:      [65600, 65600, 51200, 17600, 17600, 10400]
+      P0:      [58700, 58700, 45800, 11200, 11200, 1660]
+      L0:      [16, 16, 19, 29, 29, 48]
+
+connections:
+  - q -> link_angles.q
+  - tauI -> link_angles.tauI, joints.tauI
+  - compliance.y -> link_angles.c
+  - link_angles.y -> kinematics.q, gravity_model.q
+  - fs -> gravity_compensation.fs
+  - kinematics.R -> gravity_compensation.R, trajectory.R
+  - kinematics.J -> inverse.J, acceleration_inverse.J, wrench_torques.J
+  - gravity_compensation.fe_est -> emulation_switch.u, push_estimate.u, fe_est
+  - emulation_switch.y -> trajectory.wrench
+  - gravity_compensation.fs_com -> unused_fs_com.u
+  - push_estimate.y -> wrench_torques.w
+  - trajectory.v -> inverse.v, v
+  - trajectory.v_dot -> acceleration_inverse.v
+  - inverse.qd -> limit_guard.qd
+  - limit_guard.y -> joints.wd, qd
+  - acceleration_inverse.qd -> joints.wd_dot
+  - w -> joints.w
+  - wrench_torques.tau -> joints.tau_ext
+  - gravity_model.tau_g -> gravity_switch.u
+  - gravity_switch.y -> joints.tau_g
+  - valves.y -> joints.valves
+  - adaptation.y -> joints.adapt
+  - compensation.y -> joints.compensate
+  - joints.u -> u
+  - joints.tauId -> tauId
+  - joints.w_f -> w_f
+  - joints.K1 -> K1
+  - joints.velocity_estimates -> velocity_estimates
+  - joints.torque_estimates -> torque_estimates
+  - kinematics.manipulability -> manipulability
+  - kinematics.limit -> limit_guard.limit, at_limit
+  - kinematics.p_com -> p_com
+  - kinematics.p_sensor -> unused_p_sensor.u
+  - inverse.damping -> damping
+  - inverse.manipulability -> unused_scalars.u[0]
+  - acceleration_inverse.damping -> unused_scalars.u[1]
+  - acceleration_inverse.manipulability -> unused_scalars.u[2]
+  - trajectory.p -> p_emulated
+  - trajectory.R -> unused_attitude.u
+  - gravity_compensation.fs_static -> fs_static

@@ -1,0 +1,90 @@
+"""Run one of the seed's emulation experiments (ch. 2) on the simulated Titan II and measure it.
+
+  zerog experiment impulsive -o out/impulsive        thruster-like pulses (seed Figs. 2.1-2.3)
+  zerog experiment smooth -o out/smooth              hand-like pushes (seed Figs. 2.4-2.6)
+
+First the prototype's payload is identified from static poses (seed 1.4), then Master + plant
+run in closed loop under the scenario's force-moments (diagrams/experiments/<scenario>.yaml), and
+the prototype's motion is compared with an ideal free-floating spacecraft under the same wrench.
+Writes OUT/metrics.json (the figures, their definitions, the seed's values and the goals) and
+PNG figures (force_moments, joint_velocities, joint_torques, emulation), and prints the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from zerog_fmu.experiment import DEFAULT_DURATION, IDENTIFICATION_POSES, SCENARIOS
+
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.add_argument("scenario", choices=SCENARIOS, help="which experiment")
+    parser.add_argument("-o", "--output", metavar="DIR", help="output folder (default: out/<scenario>)")
+    parser.add_argument(
+        "--duration",
+        type=float,
+        default=DEFAULT_DURATION,
+        metavar="T",
+        help=f"simulated time [s] (default {DEFAULT_DURATION:g}: the scenarios end by then)",
+    )
+    parser.add_argument(
+        "--reference-only",
+        action="store_true",
+        help="run the Python reference simulation only (today the only backend)",
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="set a parameter of the experiment diagram, e.g. plant.imperfections=0 or "
+        "master.joints.elbow.K1_min=1500; repeatable",
+    )
+    parser.add_argument(
+        "--poses",
+        type=int,
+        default=IDENTIFICATION_POSES,
+        metavar="N",
+        help=f"static poses for the payload identification (default {IDENTIFICATION_POSES}; 0: use master.yaml's values)",
+    )
+    parser.add_argument("--no-figures", action="store_true", help="write metrics.json only")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    from zerog_fmu.diagnostics import DiagramError
+    from zerog_fmu.experiment import BACKENDS, ExperimentError, run_experiment, table
+    from zerog_fmu.simulate import SimulationError
+
+    from .simulate import parse_assignments
+
+    backend = "reference"
+    if not args.reference_only and "runtime" in BACKENDS:
+        backend = "runtime"
+    out = args.output or f"out/{args.scenario}"
+    try:
+        overrides = parse_assignments(args.set)
+        result = run_experiment(
+            args.scenario,
+            out,
+            duration=args.duration,
+            backend=backend,
+            overrides=overrides,
+            identify_poses=args.poses,
+            figures=not args.no_figures,
+            progress=not args.quiet,
+        )
+    except DiagramError as e:
+        print(e, file=sys.stderr)
+        return 1
+    except (ExperimentError, SimulationError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    print(table([result]))
+    print(
+        f"{out}/metrics.json: {result['duration_s']:g} s simulated ({backend}) in {result['run_time_s']:.1f} s; "
+        f"figures: {', '.join(result.get('figures', [])) or 'none'}"
+    )
+    return 0
