@@ -263,7 +263,7 @@ def simulate_model(
     if progress and n_steps > CHUNK:
         from tqdm import tqdm
 
-        bar = tqdm(total=n_steps, unit="step", desc=f"simulate {model.name}", leave=False)
+        bar = tqdm(total=n_steps, unit="step", desc=f"simulate {model.name}", leave=False, disable=None)
     bounds = sorted({0, n_steps, *[k for k, _ in pending], *range(0, n_steps, CHUNK)})
     for a, b in zip(bounds[:-1], bounds[1:]):
         while pending and pending[0][0] <= a:

@@ -1,0 +1,228 @@
+"""Command-line glue of the runtime: ``zerog run`` and ``zerog robot-sim`` (see zerog_fmu/commands)."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+
+from zerog_fmu.diagnostics import DiagramError
+
+from .fmuinfo import FmuError
+from .system import parse_duration, parse_endpoint
+
+
+def _duration_arg(text: str) -> float:
+    try:
+        return float(parse_duration(text))
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def add_run_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("system", metavar="SYSTEM", help="system file (YAML with a top-level 'system:' key)")
+    p.add_argument(
+        "--duration",
+        type=_duration_arg,
+        metavar="T",
+        help="system time to run, e.g. 10 s (default: the system's duration, else until Ctrl-C)",
+    )
+    pace = p.add_mutually_exclusive_group()
+    pace.add_argument(
+        "--realtime",
+        dest="mode",
+        action="store_const",
+        const="realtime",
+        help="pace the loop to the wall clock (default unless the system says otherwise)",
+    )
+    pace.add_argument("--fast", dest="mode", action="store_const", const="fast", help="as fast as possible")
+    p.add_argument(
+        "--rt-factor", type=float, metavar="X", help="real-time factor (2 = twice as fast as real time)"
+    )
+    p.add_argument(
+        "--io", metavar="BACKEND", help="I/O backend: sim (the plant FMU in-process) or udp://HOST:PORT"
+    )
+    p.add_argument("-o", "--out", metavar="OUT", help="output directory (default out/SYSTEM-DATE-TIME)")
+    p.add_argument(
+        "--parameters",
+        action="append",
+        default=[],
+        metavar="SET",
+        help="apply a parameter set of the system file at start (repeatable)",
+    )
+    p.add_argument("--no-record", action="store_true", help="do not record")
+    p.add_argument("-q", "--quiet", action="store_true", help="no live status line")
+    try:  # the console endpoint (issue 6): its options, when its module is installed
+        from .console_server import add_console_arguments
+    except ImportError:
+        return
+    add_console_arguments(p)
+
+
+class StatusLine:
+    """A step hook printing time, real-time factor, worst lateness and overruns a few times a second."""
+
+    def __init__(self, stream, every_s: float = 0.25):
+        self.stream = stream
+        self.every_s = every_s
+        self.next = 0.0
+        self.t0 = time.perf_counter()
+
+    def attach(self, master) -> None:
+        self.master = master
+        self.t0 = time.perf_counter()
+
+    def apply_pending(self, step: int) -> None:
+        pass
+
+    def publish(self, step: int, snapshot) -> None:
+        if step & 127:
+            return
+        now = time.perf_counter()
+        if now < self.next:
+            return
+        self.next = now + self.every_s
+        m = self.master
+        wall = now - self.t0
+        rt = snapshot.time / wall if wall > 0 else 0.0
+        o = m.policy
+        line = (f"t={snapshot.time:9.3f} s  x{rt:5.2f}  late max {m.lateness.max_ns / 1e3:7.1f} us  "
+                f"overruns {o.total} (streak {o.streak})  {m.state.name.lower()}")  # fmt: skip
+        if m.active_fault is not None:
+            line += f"  FAULT {m.active_fault.code.name.lower()}"
+        self.stream.write("\r" + line + "\x1b[K")
+        self.stream.flush()
+
+    def detach(self) -> None:
+        self.stream.write("\n")
+        self.stream.flush()
+
+
+def print_summary(s: dict, out=sys.stdout) -> None:
+    lat, ex, ov = s["lateness_us"], s["exec_us"], s["overruns"]
+    rt = s.get("rt_factor_achieved")
+    print(f"{s['system']}: {s['steps']} steps ({s['sim_time_s']:.3f} s) in {s['wall_s']:.3f} s wall, "
+          f"real-time factor {rt:.2f}; ended by {s['ended_by']}, state {s['final_state']}", file=out)  # fmt: skip
+    print(f"  step cost: mean {ex['mean']:.1f} us, max {ex['max']:.1f} us", file=out)
+    if s["mode"] == "realtime":
+        print(
+            f"  lateness: p50 {lat['p50']:.1f} us, p99 {lat['p99']:.1f} us, p99.9 {lat['p99.9']:.1f} us, "
+            f"max {lat['max']:.1f} us; overruns {ov['total']} (worst streak {ov['worst_streak']})",
+            file=out,
+        )
+    if s.get("link"):
+        seen = {k: v for k, v in s["link"].items() if v and k != "fresh"}
+        print(
+            f"  link: {s['link'].get('fresh', 0)} fresh" + "".join(f", {v} {k}" for k, v in seen.items()),
+            file=out,
+        )
+    for f in s["faults"]:
+        print(f"  FAULT {f['code']} at step {f['step']}: {f['detail']}", file=out)
+    if s.get("out_dir"):
+        print(f"  recording: {s['out_dir']} ({', '.join(sorted(s.get('files', {})))})", file=out)
+    rec = s.get("recorder") or {}
+    if rec.get("dropped_rows"):
+        print(f"  WARNING: {rec['dropped_rows']} rows dropped (the writer fell behind)", file=out)
+    if s.get("mat"):
+        print(f"  {s['mat']}", file=out)
+
+
+def run_command(args) -> int:
+    from .master import Master
+    from .system import load_system
+
+    def log(msg: str) -> None:
+        print(msg, file=sys.stderr, flush=True)
+
+    try:
+        spec = load_system(args.system)
+        master = Master(spec, io=args.io, mode=args.mode, rt_factor=args.rt_factor, out_dir=args.out,
+                        parameter_sets=args.parameters, record=not args.no_record, log=log)  # fmt: skip
+        master.open()
+    except DiagramError as e:
+        print(e, file=sys.stderr)
+        return 2
+    except (ValueError, FmuError, ConnectionError, RuntimeError, OSError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    try:
+        _open_console(master, args, log)
+    except Exception as e:  # a wrong endpoint, allow-list or layout: a user error, before the loop
+        master.close()
+        print(e if isinstance(e, DiagramError) else f"error: {e}", file=sys.stderr)
+        return 2
+    if not args.quiet and sys.stderr.isatty():
+        master.add_hook(StatusLine(sys.stderr))
+    previous = {}
+
+    def on_signal(signum, frame):
+        master.request_stop(signal.Signals(signum).name)
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        previous[sig] = signal.signal(sig, on_signal)
+    try:
+        summary = master.run(args.duration)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    print_summary(summary)
+    return 1 if summary["faults"] else 0
+
+
+def _open_console(master, args, log) -> None:
+    """The console endpoint from ``--console`` or the system file (``console_server.open_console``)."""
+    if not hasattr(args, "console"):
+        return
+    from .console_server import open_console
+
+    open_console(master, args.console, args.console_allow or None, args.console_layout, log)
+
+
+def add_robot_sim_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "system", nargs="?", metavar="SYSTEM", help="system file whose io.plant and io.ports to serve"
+    )
+    p.add_argument(
+        "--listen", required=True, metavar="HOST:PORT", help="address to serve (port 0: any free port)"
+    )
+    p.add_argument("--fmu", metavar="PLANT.fmu", help="serve this plant FMU instead of a system's io.plant")
+    p.add_argument(
+        "--port",
+        action="append",
+        default=[],
+        metavar="NAME=VAR",
+        help="with --fmu: map an I/O port to a plant variable (q, qd, torque, wrench, ..., valve)",
+    )
+    p.add_argument("--step", type=_duration_arg, metavar="T", help="step (default: the system's, else 1 ms)")
+    p.add_argument(
+        "--watchdog",
+        type=_duration_arg,
+        default=0.1,
+        metavar="T",
+        help="report WATCHDOG after no command for T (default 100 ms)",
+    )
+
+
+def robot_sim_command(args) -> int:
+    from .robot_sim import main
+
+    try:
+        listen = parse_endpoint(args.listen)
+        if bool(args.system) == bool(args.fmu):
+            raise ValueError("give either a SYSTEM file or --fmu PLANT.fmu with --port NAME=VAR")
+        ports = {}
+        for item in args.port:
+            name, eq, var = item.partition("=")
+            if not eq:
+                raise ValueError(f"--port takes NAME=VAR, got {item!r}")
+            ports[name] = var
+        if args.fmu and "valve" not in ports:
+            raise ValueError("--fmu needs at least --port valve=VAR (the plant's valve input)")
+        return main(args.system, args.fmu, ports, listen, args.step, args.watchdog)
+    except DiagramError as e:
+        print(e, file=sys.stderr)
+        return 2
+    except (ValueError, FmuError, OSError, RuntimeError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2

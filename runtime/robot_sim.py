@@ -1,0 +1,190 @@
+"""``zerog robot-sim``: the robot's side of the UDP protocol, served by the plant FMU (lab dry runs, tests).
+
+Lock-step: every valid command packet steps the plant once (valves as commanded when the command's
+ENABLE bit is set, zero otherwise) and is answered with a sensor packet echoing the command's
+sequence number and timestamp; a POLL command is answered without stepping. Duplicate and
+out-of-order commands are ignored (never stepped twice), malformed ones are dropped. A new session
+number from the runtime starts a new sequence. The watchdog bit is set in the answers after no
+command arrived for ``watchdog`` seconds (the real robot would then hold on its own).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import signal
+import socket
+import sys
+import time
+import zlib
+
+import numpy as np
+
+from .hwio import N_JOINTS, N_SENSORS, SENSOR_PORTS, port_slice
+from .udp import (
+    CMD_ENABLE,
+    CMD_POLL,
+    CRC,
+    HEADER,
+    MAGIC,
+    PRESSURE_VALID,
+    ROBOT_OK,
+    SENSOR_SIZE,
+    SIMULATED,
+    TORQUE_VALID,
+    TYPE_COMMAND,
+    TYPE_SENSOR,
+    U32,
+    VERSION,
+    WATCHDOG,
+    WRENCH_VALID,
+    PacketError,
+    decode,
+)
+
+
+class RobotSim:
+    def __init__(
+        self, plant, ports: dict[str, str], step_s: float, listen, watchdog_s: float = 0.1, log=print
+    ):
+        from .fmuslave import FmuSlave
+
+        assert plant.info is not None
+        self.plant = plant
+        self.h = step_s
+        self.log = log
+        self.watchdog_s = watchdog_s
+        self.slave = FmuSlave(plant.info, "robot")
+        self.slave.initialize(dict(plant.start))
+        signals = plant.info.signals
+        self.sensors = (ctypes.c_double * N_SENSORS)()
+        self.sensors_np = np.ctypeslib.as_array(self.sensors)
+        self.gets = []
+        for port in SENSOR_PORTS:
+            if port in ports:
+                sl = port_slice(port)
+                target = (ctypes.c_double * N_JOINTS).from_buffer(self.sensors, sl.start * 8)
+                self.gets.append(self.slave.bind_get(list(signals[ports[port]].vrs), target))
+        self.status = ROBOT_OK | SIMULATED
+        if "wrench" in ports:
+            self.status |= WRENCH_VALID
+        if "torque" in ports:
+            self.status |= TORQUE_VALID
+        if "pressure_a" in ports and "pressure_b" in ports:
+            self.status |= PRESSURE_VALID
+        self.valve = (ctypes.c_double * N_JOINTS)()
+        self.set_valve = self.slave.bind_set(list(signals[ports["valve"]].vrs), self.valve)
+        self._do, self._args = self.slave.bind_step(step_s)
+        self.steps = 0
+        family = socket.AF_INET6 if ":" in listen.host else socket.AF_INET
+        self.sock = socket.socket(family, socket.SOCK_DGRAM)
+        self.sock.bind((listen.host, listen.port))
+        self.address = self.sock.getsockname()
+        self.session: int | None = None
+        self.last_seq: int | None = None
+        self.seq = 0
+        self.counts = {"commands": 0, "polls": 0, "ignored": 0, "malformed": 0}
+        self.tx = bytearray(SENSOR_SIZE)
+        self._read()
+
+    def _read(self) -> None:
+        for g in self.gets:
+            if g() > 1:
+                raise RuntimeError(f"the plant FMU failed reading its outputs ({self.slave.last_message()})")
+
+    def handle(self, data: bytes, peer) -> None:
+        try:
+            cmd = decode(data, TYPE_COMMAND)
+        except PacketError:
+            self.counts["malformed"] += 1
+            return
+        if cmd.session != self.session:
+            self.session, self.last_seq = cmd.session, None
+            self.log(f"session {cmd.session:08x} from {peer[0]}:{peer[1]}")
+        if self.last_seq is not None and ((cmd.seq - self.last_seq) & U32) - 1 >= 0x7FFFFFFF:
+            self.counts["ignored"] += 1  # duplicate or older than one already applied
+            return
+        self.last_seq = cmd.seq
+        if cmd.status & CMD_POLL:
+            self.counts["polls"] += 1
+        else:
+            self.counts["commands"] += 1
+            enable = bool(cmd.status & CMD_ENABLE) and np.all(np.isfinite(cmd.values))
+            for i in range(N_JOINTS):
+                self.valve[i] = float(cmd.values[i]) if enable else 0.0
+            if self.set_valve() > 1 or self._do(self.steps * self.h, *self._args) > 1:
+                raise RuntimeError(f"the plant FMU failed at step {self.steps} ({self.slave.last_message()})")
+            self.steps += 1
+            self._read()
+        self.reply(cmd, peer, self.status)
+
+    def reply(self, cmd, peer, status: int) -> None:
+        self.seq = (self.seq + 1) & U32
+        HEADER.pack_into(self.tx, 0, MAGIC, VERSION, TYPE_SENSOR, N_JOINTS, 0, 0, cmd.session, self.seq,
+                         cmd.seq, status, time.perf_counter_ns(), cmd.t_send_ns)  # fmt: skip
+        self.tx[HEADER.size : HEADER.size + 8 * N_SENSORS] = self.sensors_np.astype("<f8").tobytes()
+        CRC.pack_into(self.tx, SENSOR_SIZE - 4, zlib.crc32(memoryview(self.tx)[: SENSOR_SIZE - 4]))
+        self.sock.sendto(self.tx, peer)
+
+    def serve(self, stop=lambda: False) -> None:
+        self.sock.settimeout(self.watchdog_s)
+        watchdog = False
+        while not stop():
+            try:
+                data, peer = self.sock.recvfrom(2048)
+            except TimeoutError:
+                if self.session is not None and not watchdog:
+                    watchdog = True
+                    self.status |= WATCHDOG
+                    self.log(f"watchdog: no command for {self.watchdog_s:g} s, holding (valves zero)")
+                continue
+            except OSError:
+                continue
+            if watchdog:
+                watchdog = False
+                self.status &= ~WATCHDOG
+            self.handle(data, peer)
+
+    def close(self) -> None:
+        self.sock.close()
+        self.slave.close()
+
+
+def main(system_path: str | None, fmu: str | None, ports: dict[str, str], listen, step_s: float | None,
+         watchdog_s: float) -> int:  # fmt: skip
+    """Entry of the command (argument errors were reported by the caller)."""
+    from .system import Instance, load_system
+
+    if system_path:
+        spec = load_system(system_path)
+        if spec.io is None or spec.io.plant is None:
+            print(f"{system_path}: the system has no io.plant to serve", file=sys.stderr)
+            return 2
+        plant, mapping, step = spec.io.plant, spec.io.ports, spec.step_s
+    else:
+        from pathlib import Path
+
+        from zerog_fmu.diagnostics import Location
+
+        from .fmuinfo import read_fmu_info
+
+        assert fmu is not None
+        plant = Instance("plant", Location(fmu), Path(fmu), None, None, 1, {}, read_fmu_info(fmu))
+        mapping, step = ports, step_s or 1e-3
+    assert plant.info is not None
+    stopping: list[int] = []
+    signal.signal(signal.SIGTERM, lambda *_: stopping.append(1))  # before announcing the address
+    step = step_s or step
+    sim = RobotSim(plant, mapping, step, listen, watchdog_s)
+    host, port = sim.address[:2]
+    print(
+        f"robot-sim listening on {host}:{port} (plant {plant.info.path.name}, step {step * 1e3:g} ms)",
+        flush=True,
+    )
+    try:
+        sim.serve(lambda: bool(stopping))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        print(f"robot-sim: {sim.counts}", flush=True)
+        sim.close()
+    return 0

@@ -1,0 +1,193 @@
+"""Safety of a hydraulic robot: lifecycle, latched faults, valve command limits, sensor checks and the
+overrun policy.
+
+Lifecycle (``State``)::
+
+    configured --arm--> armed --start--> running
+        ^                 |  ^              |
+        +----disarm-------+  +----reset-----+-- fault (latched) <-- any fault, or operator stop
+
+Outside ``running`` the valve commands are zero and the I/O block sends them with the enable bit
+off (the safe state: hydraulic hold); FMUs other than the I/O block's plant are not stepped (their
+outputs hold). A fault is entered within the step in which it is detected and stays latched until
+``reset`` (refused while its cause persists, and always for a failed FMU, which cannot be stepped
+again).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+
+import numpy as np
+
+
+class State(IntEnum):
+    CONFIGURED = 0
+    ARMED = 1
+    RUNNING = 2
+    FAULT = 3
+
+
+class FaultCode(IntEnum):
+    NONE = 0
+    OPERATOR_STOP = 1
+    FMU_ERROR = 2
+    OVERRUN = 3
+    LINK_LOST = 4
+    SENSOR_NAN = 5
+    SENSOR_RANGE = 6
+    COMMAND_NAN = 7
+    ROBOT_FAULT = 8
+    CONSOLE_LOST = 9
+
+
+PERMANENT = {FaultCode.FMU_ERROR}
+
+
+@dataclass
+class Fault:
+    code: FaultCode
+    step: int
+    wall_time: float  # Unix time
+    detail: str
+
+    def __str__(self) -> str:
+        return f"{self.code.name.lower().replace('_', ' ')} at step {self.step}: {self.detail}"
+
+
+class ValveFilter:
+    """Command limit |u| <= limit and rate limit |u_k - u_{k-1}| <= rate h on the valve outputs.
+
+    ``apply(enabled)`` writes the command to send from ``raw`` into ``out`` (ctypes arrays of n) and
+    returns (number of limited joints, True if ``raw`` held a NaN/inf: then ``out`` is zero).
+    Disabled: zeros. Without limits ``raw`` may be ``out`` itself (checked in place)."""
+
+    def __init__(self, raw, out, limit: np.ndarray | None, rate_per_s: np.ndarray | None, h: float):
+        self.raw, self.out = raw, out
+        self.n = n = len(raw)
+        self.limit = [float(v) for v in limit] if limit is not None else None
+        self.step_max = [float(v) * h for v in rate_per_s] if rate_per_s is not None else None
+        self.prev = [0.0] * n
+        self.bytes = 8 * n
+        self._dot = np.ctypeslib.as_array(raw).dot
+        self._ones = np.ones(n)
+
+    def apply(self, enabled: bool, _mm=ctypes.memmove, _zero=ctypes.memset) -> tuple[int, bool]:
+        raw, out, n = self.raw, self.out, self.n
+        if not enabled:
+            _zero(out, 0, self.bytes)
+            self.prev = [0.0] * n
+            return 0, False
+        lim, dmax = self.limit, self.step_max
+        if lim is None and dmax is None:  # the common case: only the NaN check
+            if raw is not out:
+                _mm(out, raw, self.bytes)
+            if math.isfinite(self._dot(self._ones)):
+                return 0, False
+            _zero(out, 0, self.bytes)
+            return 0, True
+        limited = 0
+        prev = self.prev
+        for i in range(n):
+            v = raw[i]
+            if not math.isfinite(v):
+                _zero(out, 0, self.bytes)
+                self.prev = [0.0] * n
+                return 0, True
+            if lim is not None:
+                if v > lim[i]:
+                    v, limited = lim[i], limited + 1
+                elif v < -lim[i]:
+                    v, limited = -lim[i], limited + 1
+            if dmax is not None:
+                d = v - prev[i]
+                if d > dmax[i]:
+                    v, limited = prev[i] + dmax[i], limited + 1
+                elif d < -dmax[i]:
+                    v, limited = prev[i] - dmax[i], limited + 1
+            out[i] = v
+            prev[i] = v
+        return limited, False
+
+
+class SensorCheck:
+    """NaN/inf and range checks on the I/O block's sensor values (a numpy view of the bus)."""
+
+    def __init__(
+        self, view: np.ndarray, ranges: list[tuple[str, slice, np.ndarray | None, np.ndarray | None]]
+    ):
+        self.view = view  # the whole sensor region; ports a backend does not provide stay zero
+        self.ranges = [r for r in ranges if r[2] is not None or r[3] is not None]
+        self._ones = np.ones(view.size)
+
+    def check(self) -> tuple[int, str]:
+        """(0, "") when fine, else (FaultCode, what is wrong)."""
+        if not math.isfinite(self.view.dot(self._ones)):
+            bad = int(np.argmax(~np.isfinite(self.view)))
+            return FaultCode.SENSOR_NAN, f"sensor value {bad} is {self.view[bad]}"
+        for name, sl, lo, hi in self.ranges:
+            values = self.view[sl]
+            if lo is not None and np.any(values < lo):
+                i = int(np.argmax(values < lo))
+                return (
+                    FaultCode.SENSOR_RANGE,
+                    f"{name}[{i + 1}] = {values[i]:g} is below its minimum {lo[i]:g}",
+                )
+            if hi is not None and np.any(values > hi):
+                i = int(np.argmax(values > hi))
+                return (
+                    FaultCode.SENSOR_RANGE,
+                    f"{name}[{i + 1}] = {values[i]:g} is above its maximum {hi[i]:g}",
+                )
+        return 0, ""
+
+    def check_into(self, block):
+        """A no-argument check for the loop: 0, or the FaultCode after ``block.fail(code, detail)``."""
+        dot, ones, isfinite = self.view.dot, self._ones, math.isfinite
+        if not self.ranges:
+
+            def fast() -> int:
+                return 0 if isfinite(dot(ones)) else block.fail(*self.check())
+
+            return fast
+
+        def full() -> int:
+            code, detail = self.check()
+            return block.fail(code, detail) if code else 0
+
+        return full
+
+
+class OverrunPolicy:
+    """Counts overruns (a step finishing after the next deadline) and decides what they cause.
+
+    During the first ``grace_steps`` they are only counted. After that, while a streak lasts the
+    valve command is held at its value from before the streak (``hold``), and ``max_consecutive``
+    overruns in a row (counted from the end of the grace period) put the loop in the safe state."""
+
+    def __init__(self, grace_steps: int, hold: bool, max_consecutive: int):
+        self.grace_steps = grace_steps
+        self.hold = hold
+        self.max_consecutive = max_consecutive
+        self.total = 0
+        self.streak = 0
+        self.worst_streak = 0
+        self.worst_ns = 0
+
+    def update(self, steps_since_start: int, overran: bool, overshoot_ns: int) -> tuple[bool, bool]:
+        """(hold the next command, fault now)."""
+        if not overran:
+            self.streak = 0
+            return False, False
+        self.total += 1
+        if overshoot_ns > self.worst_ns:
+            self.worst_ns = overshoot_ns
+        if steps_since_start < self.grace_steps:
+            return False, False
+        self.streak += 1
+        if self.streak > self.worst_streak:
+            self.worst_streak = self.streak
+        return self.hold, self.streak >= self.max_consecutive

@@ -1,0 +1,15 @@
+"""System-file text shared by the tests: a controller stand-in (a joints6 FMU, FMI 3.0) in a loop with
+the plant (joints6, FMI 2.0) behind the I/O block. ``{joints63}``-style names become FMU paths."""
+
+from __future__ import annotations
+
+
+def robot_loop(name: str, step: str = "1 ms", fmus: str = "", io: str = "", tail: str = "") -> str:
+    """The loop io.q -> ctl.valve, ctl.q -> io.valve; ``fmus``, ``io``, ``tail``: extra YAML lines."""
+    return (
+        f"system: {name}\nstep: {step}\nfmus:\n"
+        "  ctl: {fmu: {joints63}, start: {Q: 300, q0: [0.5, 0.5, 0.5, 0.5, 0.5, 0.5]}}\n"
+        f"{fmus}io:\n  plant: {{fmu: {{joints62}}}}\n"
+        "  ports: {q: q, qd: qd, torque: tau, wrench: wrench, valve: valve}\n"
+        f"{io}connections:\n  - io.q -> ctl.valve\n  - ctl.q -> io.valve\n{tail}"
+    )

@@ -1,0 +1,136 @@
+"""Pacing and the overrun policy: with a fake clock (exact, against an independent timing model) and
+with compute time injected into a real FMU on the real clock."""
+
+from __future__ import annotations
+
+import numpy as np
+from systems import robot_loop
+
+from zerog_fmu.runtime.master import Master
+from zerog_fmu.runtime.pacing import FakeClock, LatencyHistogram
+from zerog_fmu.runtime.recorder import read_events, read_signals
+from zerog_fmu.runtime.system import load_system
+
+SYSTEM = robot_loop(
+    "paced",
+    step="{step}",
+    fmus="  busy: {fmu: {joints62}, start: {valve: [0, 0, 0, 0, 0, 0]}}\n",
+    tail="safety:\n  overrun: {grace: {grace}, hold: true, max_consecutive: {max}}\n",
+)
+
+
+class Actions:
+    def __init__(self, every_step=None, at=None):
+        self.every_step = every_step
+        self.at = at or {}
+
+    def attach(self, master):
+        self.master = master
+
+    def apply_pending(self, step):
+        if self.every_step:
+            self.every_step(step)
+        if step in self.at:
+            self.at[step](self.master)
+
+    def publish(self, step, snapshot):
+        pass
+
+
+def expected_timing(costs_ns, period_ns, grace_steps, max_consecutive, resync_after=10):
+    """Deadlines t0 + (k - k0) P; a step starts at max(now, deadline) and overruns if it ends after the
+    next deadline; starting more than ``resync_after`` periods late re-anchors t0, k0 there.
+    Returns per step: overran, hold for the next step, and the step of the overrun fault (or None)."""
+    t0 = t = period_ns  # the loop's first deadline is one period after start (fake time 0)
+    k0 = 0
+    overran, hold, streak, fault = [], [], 0, None
+    for k, cost in enumerate(costs_ns):
+        deadline = t0 + (k - k0) * period_ns
+        if t - deadline > resync_after * period_ns:
+            t0, k0, deadline = t, k, t
+        t = max(t, deadline) + cost
+        over = t > deadline + period_ns
+        overran.append(over)
+        if k < grace_steps or fault is not None:
+            streak = 0 if k < grace_steps else streak
+            hold.append(False)
+            continue
+        streak = streak + 1 if over else 0
+        hold.append(over)
+        if streak >= max_consecutive:
+            fault = k
+    return np.array(overran), np.array(hold), fault
+
+
+def test_overrun_policy_with_a_fake_clock(write_system, tmp_path):
+    path = write_system(SYSTEM.replace("{step}", "1 ms").replace("{grace}", "10 ms").replace("{max}", "3"))
+    ms = 1_000_000
+    costs = [200_000] * 80
+    for k in (3, 4):  # in the grace period: counted only
+        costs[k] = 2.5 * ms
+    costs[20] = 1.5 * ms  # one overrun; the next step starts 0.5 ms late and catches up
+    for k in (40, 41, 42, 43):  # a streak: safe stop at the third
+        costs[k] = 2.5 * ms
+    clock = FakeClock()
+    master = Master(load_system(path), mode="realtime", clock=clock, out_dir=tmp_path / "o")
+    master.add_hook(Actions(every_step=lambda k: clock.work(costs[k])))
+    summary = master.run(0.08)
+    overran, hold, fault = expected_timing(costs, ms, 10, 3)
+    rec = read_signals(tmp_path / "o")
+    assert np.array_equal(rec["overrun"].astype(bool), overran)
+    assert fault == 42, fault
+    assert [(f["code"], f["step"]) for f in summary["faults"]] == [("overrun", fault)], summary["faults"]
+    assert summary["overruns"]["total"] == overran.sum()
+    sent, raw = (
+        np.column_stack([rec[f"io.valve_sent[{i}]"] for i in range(1, 7)]),
+        np.column_stack([rec[f"ctl.q[{i}]"] for i in range(1, 7)]),
+    )
+    for k in range(1, fault):  # a held step repeats the previous command, the others send the new one
+        assert np.array_equal(sent[k], sent[k - 1] if hold[k - 1] else raw[k]), k
+    assert hold[20] and not hold[21] and hold[40] and hold[41] and not hold[3]
+    assert np.all(sent[fault + 1 :] == 0)
+    late = rec["late_us"]
+    assert late[21] == 500.0 and late[41] == 1500.0  # started that much after its deadline
+
+
+def test_a_stall_that_re_anchors_the_deadlines_does_not_restart_the_grace_period(write_system, tmp_path):
+    path = write_system(SYSTEM.replace("{step}", "1 ms").replace("{grace}", "10 ms").replace("{max}", "3"))
+    ms = 1_000_000
+    costs = [100_000] * 40
+    costs[12] = 15 * ms  # the next step starts 14 periods late: re-anchored
+    costs[20:23] = [2.5 * ms] * 3
+    clock = FakeClock()
+    master = Master(load_system(path), mode="realtime", clock=clock, out_dir=tmp_path / "o")
+    master.add_hook(Actions(every_step=lambda k: clock.work(costs[k])))
+    summary = master.run(0.04)
+    overran, _, fault = expected_timing(costs, ms, 10, 3)
+    assert np.array_equal(read_signals(tmp_path / "o")["overrun"].astype(bool), overran)
+    assert fault == 22 and [(f["code"], f["step"]) for f in summary["faults"]] == [("overrun", 22)]
+    assert [e["step"] for e in read_events(tmp_path / "o") if e["kind"] == "resync"] == ["13"]
+
+
+def test_overrun_streak_from_compute_time_injected_into_an_fmu(write_system, tmp_path):
+    """Real clock, 5 ms steps; from step 30 an FMU spins 20 ms per doStep (set through the hook)."""
+    path = write_system(SYSTEM.replace("{step}", "5 ms").replace("{grace}", "100 ms").replace("{max}", "3"))
+    hook = Actions(at={30: lambda m: m.set_parameters({"busy.spin": 0.02})})
+    master = Master(load_system(path), mode="realtime", out_dir=tmp_path / "o")
+    master.add_hook(hook)
+    summary = master.run(0.25)
+    (fault,) = [f for f in summary["faults"] if f["code"] == "overrun"]
+    assert 30 <= fault["step"] <= 32 and "consecutive overruns (limit 3)" in fault["detail"]
+    rec = read_signals(tmp_path / "o")
+    assert np.all(rec["overrun"][30 : fault["step"] + 1] == 1)
+    assert np.all(rec["exec_us"][30 : fault["step"] + 1] > 20000)
+    assert np.all(rec["state"][fault["step"] :] == 3)
+    kinds = [e["kind"] for e in read_events(tmp_path / "o")]
+    assert kinds.count("parameter") == 1 and "fault" in kinds
+    assert summary["steps"] == 50
+
+
+def test_latency_histogram_percentiles():
+    h = LatencyHistogram()
+    values = np.concatenate([np.full(980, 3_000), np.full(19, 40_000), [2_500_000]])
+    for v in values:
+        h.add(int(v))
+    assert h.percentile(50) == 3.1 and h.percentile(99) == 40.1 and h.max_ns == 2_500_000
+    assert h.percentile(99.95) == 2500.0

@@ -1,0 +1,223 @@
+"""The system file checker: every kind of mistake is reported with file:line:col and a useful message."""
+
+from __future__ import annotations
+
+import pytest
+
+from zerog_fmu.diagnostics import DiagramError
+from zerog_fmu.runtime.system import DISCRIMINATOR, check_system_file, load_system, parse_duration
+
+GOOD = """\
+system: loop
+step: 1 ms
+fmus:
+  ctrl: {fmu: {pd}, step: 2 ms, start: {ref: [0, 0, 0, 0, 0, 0], kp: 4}}
+  fil: {fmu: {filter}}
+io:
+  backend: sim
+  plant: {fmu: {joints62}}
+  ports: {q: q, qd: qd, torque: tau, wrench: wrench, valve: valve}
+connections:
+  - io.q[1] -> fil.u0
+  - io.q[2:6] -> ctrl.q[2:6]
+  - fil.y0 -> ctrl.q[1]
+  - io.qd -> ctrl.qd
+  - ctrl.u -> io.valve
+  - io.q[3] -> fil.u1, fil.u2, fil.u3
+  - io.q[4] -> fil.u4, fil.u5
+parameter_sets:
+  soft: {ctrl.kp: 1.5}
+parameters: [soft]
+record:
+  signals: [io.q, "ctrl.u[2]", fil.y0]
+console: {endpoint: "127.0.0.1:5555", allow: [127.0.0.1, 10.0.0.0/24], on_loss: hold}
+safety:
+  valve: {limit: 1.0, rate: [50, 50, 50, 50, 50, 50]}
+  sensors: {q: {min: -3, max: 3}}
+  link_hold: 4
+  overrun: {grace: 1 s, max_consecutive: 3}
+pacing: {spin: 150 us, rt_factor: 2}
+"""
+
+
+def errors(path) -> list[str]:
+    return [str(d) for d in check_system_file(path).errors]
+
+
+def test_a_good_system_loads_with_everything_resolved(write_system):
+    path = write_system(GOOD)
+    assert errors(path) == []
+    spec = load_system(path)
+    assert DISCRIMINATOR == "system"
+    assert spec.name == "loop" and spec.step_s == 1e-3 and spec.master == "gauss-seidel"
+    assert spec.instances["ctrl"].period == 2
+    assert [(lk.src.text.strip(), lk.dst.elements) for lk in spec.links][:3] == [
+        ("io.q[1]", (0,)),
+        ("io.q[2:6]", (1, 2, 3, 4, 5)),
+        ("fil.y0", (0,)),
+    ]
+    assert spec.initial_parameters()["ctrl.kp"].tolist() == [1.5]
+    assert str(spec.console.endpoint) == "127.0.0.1:5555" and spec.console.on_loss == "hold"
+    assert spec.safety.valve_limit.tolist() == [1.0] * 6 and spec.safety.link_hold == 4
+    assert spec.safety.overrun_grace_s == 1.0 and spec.pacing.spin_s == pytest.approx(150e-6)
+
+
+@pytest.mark.parametrize(
+    "old, new, expected",
+    [
+        ("io.qd -> ctrl.qd", "io.qd -> ctrl.qdd", "ctrl has no variable 'qdd'; did you mean qd"),
+        ("io.qd -> ctrl.qd", "ctrl.kp -> fil.u0", "ctrl.kp is a parameter; a connection starts at an output"),
+        ("io.qd -> ctrl.qd", "io.qd -> ctrl.u", "ctrl.u is an output; a connection ends at an input"),
+        ("io.qd -> ctrl.qd", "io.qd -> ctrl.q", "ctrl.q[1] is already connected"),
+        (
+            "io.qd -> ctrl.qd",
+            "io.qd[1:2] -> ctrl.qd",
+            "width mismatch: io.qd[1:2] has 2 element(s), ctrl.qd has 6",
+        ),
+        ("io.qd -> ctrl.qd", "io.qd[7] -> ctrl.qd[1]", "index 7 is outside 1..6 of qd"),
+        ("io.qd -> ctrl.qd", "io.qd -> nothere.qd", "unknown FMU instance 'nothere'"),
+        ("io.qd -> ctrl.qd", "io.qd => ctrl.qd", "a connection is written 'source -> target"),
+        ("io.qd -> ctrl.qd", "io.pressure_a -> ctrl.qd", "the sim plant does not provide port 'pressure_a'"),
+    ],
+)
+def test_connection_mistakes_are_located(write_system, old, new, expected):
+    text = GOOD.replace(old, new)
+    path = write_system(text)
+    errs = errors(path)
+    line = next(i for i, t in enumerate(text.splitlines(), 1) if new in t)
+    assert any(expected in e and f"{path}:{line}:" in e for e in errs), errs
+
+
+def test_unconnected_input_names_it_and_the_fix(write_system):
+    path = write_system(GOOD.replace("  - io.qd -> ctrl.qd\n", ""))
+    errs = errors(path)
+    assert any(
+        "input ctrl.qd is not connected" in e and "fmus.ctrl.start" in e and f"{path}:4:" in e for e in errs
+    )
+
+
+def test_partly_connected_input_lists_the_missing_elements(write_system):
+    path = write_system(GOOD.replace("io.q[2:6] -> ctrl.q[2:6]", "io.q[2:5] -> ctrl.q[2:5]"))
+    assert any("input ctrl.q[6] is not connected" in e for e in errors(path))
+
+
+def test_step_that_is_not_a_multiple(write_system):
+    path = write_system(GOOD.replace("step: 2 ms, start", "step: 2.5 ms, start"))
+    errs = errors(path)
+    assert any("step 2.5 ms is not a multiple of the base step 1 ms" in e and f"{path}:4:" in e for e in errs)
+
+
+def test_type_mismatch_and_unsupported_types(write_system):
+    text = GOOD.replace(
+        "  fil: {fmu: {filter}}", "  fil: {fmu: {filter}}\n  mix: {fmu: {mixed}, start: {x: 0}}"
+    )
+    text = text.replace(
+        "  - io.q[4] -> fil.u4, fil.u5",
+        "  - io.q[4] -> fil.u4\n  - mix.count -> fil.u5\n  - io.q[5] -> mix.flag",
+    )
+    errs = errors(write_system(text))
+    assert any("type mismatch: mix.count is Integer, fil.u5 is Float64" in e for e in errs), errs
+    assert any("type mismatch: io.q[5] is Real, mix.flag is Boolean" in e for e in errs), errs
+
+
+def test_start_values_are_checked_against_the_model_description(write_system):
+    bad = GOOD.replace("kp: 4}", "kp: [1, 2], nope: 3, u: 1}")
+    errs = errors(write_system(bad))
+    assert any("kp takes 1 value(s), got 2" in e for e in errs)
+    assert any("fmus.ctrl has no variable 'nope'" in e for e in errs)
+    assert any("fmus.ctrl.u is an output; only parameters and inputs take start values" in e for e in errs)
+
+
+def test_bounds_of_a_parameter_set(write_system, fmus):
+    text = GOOD.replace("fmus:\n", "fmus:\n  p2: {fmu: {joints62}, start: {valve: [0, 0, 0, 0, 0, 0]}}\n")
+    text = text.replace("soft: {ctrl.kp: 1.5}", "soft: {ctrl.kp: 1.5, p2.Q: -1, p2.m: 0.0}")
+    errs = errors(write_system(text))
+    assert any("Q = -1 is below its minimum 0" in e for e in errs), errs
+    assert any("m = 0 is below its minimum 0.001" in e for e in errs), errs
+
+
+def test_algebraic_loop_is_refused_for_gauss_seidel_and_accepted_for_jacobi(write_system):
+    loop = """\
+    system: loop
+    step: 1 ms
+    master: {master}
+    fmus:
+      a: {fmu: {gain2}}
+      b: {fmu: {gain2}}
+    connections:
+      - a.y -> b.u
+      - b.y -> a.u
+    """
+    errs = errors(write_system(loop.replace("{master}", "gauss-seidel")))
+    assert any("algebraic loop through a -> b -> a" in e and "master: jacobi" in e for e in errs), errs
+    assert errors(write_system(loop.replace("{master}", "jacobi"))) == []
+
+
+@pytest.mark.parametrize(
+    "old, new, expected",
+    [
+        ("step: 1 ms", "step: 1 parsec", "step: expected a duration"),
+        ("step: 1 ms", "step: -1 ms", "step must be positive"),
+        ("pacing: {spin", "pacing: {mode: slow, spin", "mode must be one of realtime, fast"),
+        ("link_hold: 4", "link_hold: -1", "link_hold must be an integer in [0, None]"),
+        ("allow: [127.0.0.1,", "allow: [localhost-ish,", "'localhost-ish' is not an IP address or network"),
+        ('endpoint: "127.0.0.1:5555"', "endpoint: nowhere", "console.endpoint: expected HOST:PORT"),
+        ("on_loss: hold", "on_loss: panic", "on_loss must be one of continue, hold"),
+        ("backend: sim", "backend: tcp://x:1", "io backend must be 'sim' or 'udp://HOST:PORT'"),
+        ("ports: {q: q,", "ports: {q: qq,", "the plant has no variable 'qq' for port q"),
+        ("ports: {q: q,", "ports: {elbow: q,", "unknown I/O port 'elbow'"),
+        ("ports: {q: q,", "ports: {q: valve,", "port q needs a Real output of the plant"),
+        ("parameters: [soft]", "parameters: [hard]", "unknown parameter set 'hard'"),
+        ("signals: [io.q,", "signals: [io.qq,", "the I/O block has no output port 'qq'"),
+        ("safety:\n", "safety:\n  brakes: on\n", "unknown key 'brakes' in safety"),
+        ("system: loop", "system: loop\nfmu: x", "unknown key 'fmu'"),
+    ],
+)
+def test_setting_mistakes_are_located(write_system, old, new, expected):
+    assert old in GOOD, old
+    text = GOOD.replace(old, new)
+    path = write_system(text)
+    errs = errors(path)
+    assert any(expected in e and e.startswith(f"{path}:") for e in errs), errs
+
+
+def test_missing_fmu_file_and_not_a_system(write_system, tmp_path):
+    errs = errors(write_system(GOOD.replace("{filter}", "missing.fmu")))
+    assert any("FMU file not found" in e and ":5:" in e for e in errs), errs
+    other = tmp_path / "diagram.yaml"
+    other.write_text("diagram: x\n")
+    assert any("not a system file" in e for e in errors(other))
+    with pytest.raises(DiagramError, match="file not found"):
+        load_system(tmp_path / "nope.yaml")
+
+
+def test_durations():
+    assert (
+        parse_duration("1 ms")
+        == parse_duration(0.001)
+        == parse_duration("1e-3 s")
+        == parse_duration("1000us")
+    )
+    assert float(parse_duration("2 min")) == 120.0
+    with pytest.raises(ValueError):
+        parse_duration("fast")
+
+
+def test_the_documented_example_is_valid_and_runs(fmus, tmp_path):
+    from pathlib import Path
+
+    from zerog_fmu.runtime.master import Master
+
+    doc = (Path(__file__).parents[2] / "docs" / "system-file.md").read_text()
+    text = doc.split("```yaml\n", 1)[1].split("```", 1)[0]
+    for rel, key in (
+        ("build/PD6.fmu", "pd"),
+        ("build/filter.fmu", "filter"),
+        ("build/joints6.fmu", "joints62"),
+    ):
+        text = text.replace(rel, str(fmus[key]))
+    path = tmp_path / "example.yaml"
+    path.write_text(text)
+    assert errors(path) == []
+    summary = Master(load_system(path), mode="fast", out_dir=tmp_path / "o").run(0.1)
+    assert summary["steps"] == 100 and summary["faults"] == []
