@@ -8,17 +8,17 @@
 3. integrate the ideal free-floating spacecraft (1.1) under the same wrench;
 4. write ``metrics.json`` and the figures (seed Figs. 2.1-2.6, plus the emulation comparison).
 
-The simulation is one function of ``BACKENDS``: ``run_reference`` evaluates the compiled diagram
-in Python (``zerog_fmu.simulate``); a runtime backend (the Master and plant FMUs on the real-time
-runtime) takes the same arguments and returns the same signals (``SIGNALS``, one row per step),
-so the metrics and figures do not care which one ran.
+Two backends return the same signals (``SIGNALS``, one row per step), so the metrics and figures
+do not care which one ran: ``runtime`` (the default) co-simulates the compiled Master and robot
+FMUs on ``zerog_fmu.runtime`` (``experiment_runtime.py``) and cross-checks them against
+``reference``, the Python evaluation of the closed-loop diagram (``zerog_fmu.simulate``).
 """
 
 from __future__ import annotations
 
 import json
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -120,10 +120,14 @@ def experiment_diagram(scenario: str) -> Path:
     """The shipped closed-loop diagram of a scenario."""
     if scenario not in SCENARIOS:
         raise ExperimentError(f"unknown scenario {scenario!r}; choose one of {', '.join(SCENARIOS)}")
+    return diagrams_folder() / "experiments" / f"{scenario}.yaml"
+
+
+def diagrams_folder() -> Path:
+    """Where the shipped diagrams are installed (the package ``zerog_fmu.diagrams``)."""
     import importlib
 
-    folder = Path(str(importlib.import_module("zerog_fmu.diagrams").__file__)).resolve().parent
-    return folder / "experiments" / f"{scenario}.yaml"
+    return Path(str(importlib.import_module("zerog_fmu.diagrams").__file__)).resolve().parent
 
 
 def parameter_values(model: Model, params: Mapping[str, Any] | None = None) -> dict[str, np.ndarray]:
@@ -143,8 +147,18 @@ def run_reference(
     return {"t": result.time, **{k: v.reshape(len(result.time), -1) for k, v in result.outputs.items()}}
 
 
-Backend = Callable[[Model, float, Mapping[str, Any], bool], dict[str, np.ndarray]]
-BACKENDS: dict[str, Backend] = {"reference": run_reference}
+BACKENDS = ("runtime", "reference")
+
+
+def cross_check(signals: Mapping[str, np.ndarray], reference: Mapping[str, np.ndarray]) -> dict[str, Any]:
+    """How far the runtime's signals are from the reference's, sample for sample (common length)."""
+    n = min(len(signals["t"]), len(reference["t"]))
+    worst: dict[str, float] = {}
+    for name in SIGNALS:
+        a, b = np.asarray(signals[name])[:n], np.asarray(reference[name])[:n]
+        scale = max(float(np.max(np.abs(b))), 1e-300)
+        worst[name] = float(np.max(np.abs(a - b))) / scale
+    return {"samples": n, "max_relative_difference": max(worst.values()), "per_signal": worst}
 
 
 def spacecraft_of(values: Mapping[str, np.ndarray], prefix: str = "master.") -> Spacecraft:
@@ -278,7 +292,13 @@ def run_experiment(
     identification = None
     if identify_poses:
         params, identification = identify_payload(values, identify_poses)
-    signals = BACKENDS[backend](model, duration, params, progress)
+    if backend == "runtime":
+        from .experiment_runtime import run_runtime
+
+        signals = run_runtime(scenario, duration, params, dict(overrides or {}), progress)
+        check = cross_check(signals, run_reference(model, duration, params, progress))
+    else:
+        signals, check = run_reference(model, duration, params, progress), None
     simulated = time.perf_counter()
     craft = spacecraft_of(parameter_values(model, params))
     ideal = ideal_twist(signals, craft, model.step)
@@ -289,6 +309,8 @@ def run_experiment(
         "step_s": model.step,
         **compute_metrics(signals, craft, ideal),
     }
+    if check is not None:
+        result["cross_check"] = check
     if identification is not None:
         result["identification_error"] = identification["relative_error"]
         result["identification"] = identification

@@ -32,7 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--reference-only",
         action="store_true",
-        help="run the Python reference simulation only (today the only backend)",
+        help="run the Python reference simulation only, not the compiled FMUs on the runtime",
     )
     parser.add_argument(
         "--set",
@@ -55,14 +55,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from zerog_fmu.diagnostics import DiagramError
-    from zerog_fmu.experiment import BACKENDS, ExperimentError, run_experiment, table
+    from zerog_fmu.experiment import ExperimentError, run_experiment, table
     from zerog_fmu.simulate import SimulationError
 
     from .simulate import parse_assignments
 
-    backend = "reference"
-    if not args.reference_only and "runtime" in BACKENDS:
-        backend = "runtime"
+    backend = "reference" if args.reference_only else "runtime"
     out = args.output or f"out/{args.scenario}"
     try:
         overrides = parse_assignments(args.set)
@@ -83,6 +81,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 1
     print(table([result]))
+    if "cross_check" in result:
+        c = result["cross_check"]
+        print(
+            f"runtime (compiled FMUs) vs reference simulation: max relative difference "
+            f"{c['max_relative_difference']:.3g} over {c['samples']} samples"
+        )
     print(
         f"{out}/metrics.json: {result['duration_s']:g} s simulated ({backend}) in {result['run_time_s']:.1f} s; "
         f"figures: {', '.join(result.get('figures', [])) or 'none'}"
