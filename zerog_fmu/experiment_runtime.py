@@ -103,7 +103,8 @@ def run_runtime(
     spec = load_system(system_file)
     master = Master(spec, mode="fast", out_dir=work / "recording", record=True, log=lambda _msg: None)
     master.open()
-    summary = master.run(duration)
+    # one step more than duration / h: the rows t_0 .. t_N, the samples the reference gives
+    summary = master.run(duration + float(spec.step))
     if summary["faults"]:
         first = summary["faults"][0]
         raise RuntimeError(f"the runtime stopped on a fault at step {first['step']}: {first['detail']}")

@@ -28,10 +28,10 @@ def runtime_run(tmp_path_factory):
 def test_runtime_equals_reference(runtime_run):
     out, result = runtime_run
     check = result["cross_check"]
-    assert check["samples"] == 3000
+    assert check["samples"] == 3001
     assert check["max_relative_difference"] <= 1e-12, check["per_signal"]
     saved = json.loads((out / "metrics.json").read_text())
-    assert saved["backend"] == "runtime" and saved["cross_check"]["samples"] == 3000
+    assert saved["backend"] == "runtime" and saved["cross_check"]["samples"] == 3001
 
 
 def test_runtime_metrics_match_the_reference_run(runtime_run, tmp_path):
@@ -40,5 +40,4 @@ def test_runtime_metrics_match_the_reference_run(runtime_run, tmp_path):
         "impulsive", tmp_path, duration=3.0, backend="reference", identify_poses=12, figures=False
     )
     for key in ("velocity_tracking_error", "torque_tracking_error", "emulation_error"):
-        # the runtime records steps 0..N-1, the reference 0..N: one sample less, nothing else
-        assert np.isclose(rt[key], ref[key], rtol=2e-3), (key, rt[key], ref[key])
+        assert rt[key] == ref[key], (key, rt[key], ref[key])

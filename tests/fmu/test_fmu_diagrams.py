@@ -147,29 +147,27 @@ def test_zerog_build_errors_are_one_clean_line(write, tmp_path, capsys, fmu_cach
 
 
 def shipped() -> list[Path]:
-    return sorted(p for p in DIAGRAMS.rglob("*.yaml") if "scenarios" not in p.parts)
+    """The shipped top-level diagrams: a `diagram:` with its own `step:` (not subsystems, scenarios,
+    system files or console layouts). Each must compile."""
+    import yaml
+
+    def runnable(p: Path) -> bool:
+        data = yaml.safe_load(p.read_text())
+        return isinstance(data, dict) and "diagram" in data and "step" in data and "scenarios" not in p.parts
+
+    return sorted(p for p in DIAGRAMS.rglob("*.yaml") if runnable(p))
 
 
 @functools.cache
 def shipped_model(path: Path):
-    """The Model of a shipped diagram, or None when the file is not a diagram that compiles on its
-    own (a DiagramError: e.g. an experiment file, or a subsystem with open ports)."""
-    from zerog_fmu.diagnostics import DiagramError
-
-    try:
-        return compile_diagram(path)
-    except DiagramError:
-        return None
-    except Exception as e:  # a crash of the diagram compiler, before any FMU code runs
-        pytest.fail(f"compile_diagram({path.name}) raised {type(e).__name__}: {e}", pytrace=False)
+    """The Model of a shipped diagram (a compile error fails the test that asks for it)."""
+    return compile_diagram(path)
 
 
 @pytest.mark.parametrize("fmi", [2, 3])
 @pytest.mark.parametrize("path", shipped(), ids=lambda p: p.relative_to(DIAGRAMS).as_posix())
 def test_shipped_diagrams_validate_and_match_the_reference(path, tmp_path, fmu_cache, fmi):
     model = shipped_model(path)
-    if model is None:
-        pytest.skip(f"{path.name} does not compile on its own (zerog check tells why)")
     fmu = build_fmu(model, tmp_path / f"{model.name}.fmu", fmi_version=fmi, progress=False)
     assert validate_fmu(str(fmu)) == []
     n = 2000
