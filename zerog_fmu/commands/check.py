@@ -10,6 +10,7 @@ from pathlib import Path
 
 from zerog_fmu import yamlsrc
 from zerog_fmu.diagnostics import Diagnostics, DiagramError, Location
+from zerog_fmu.diagram import closest
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -20,8 +21,52 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def check_console_file(path: str | Path) -> Diagnostics:
+    """A console layout (top-level 'console:'): its own structure, and every name it uses against
+    the Master diagram it names (tunable parameters for switches and panels, inputs and outputs
+    for scopes)."""
+    from zerog_fmu.assemble import check_diagram
+    from zerog_fmu.runtime.console_layout import load_layout
+
+    diag = Diagnostics()
+    try:
+        layout = load_layout(path)
+    except DiagramError as e:
+        diag.items.extend(e.diagnostics)
+        return diag
+    if layout.master is None:
+        return diag
+    master_path = Path(path).resolve().parent / layout.master.name
+    master_diag, model = check_diagram(master_path)
+    if model is None:
+        diag.error(layout.master.loc, f"the Master diagram {layout.master.name!r} does not compile",
+                   f"zerog check {master_path}")  # fmt: skip
+        return diag
+    tunable = {v.name for v in model.parameters if v.variability == "tunable"}
+    signals = {v.name for v in (*model.inputs, *model.outputs)}
+    names = [s.parameter for s in layout.switches] + [n for g in layout.groups for n in g.parameters]
+    names += [
+        type(layout.master)(k, m.locs.get(k, layout.master.loc)) for m in layout.modes for k in m.values
+    ]
+    fixed = {v.name for v in model.parameters} - tunable
+    for named in names:
+        if named.name in fixed:
+            diag.error(named.loc, f"{named.name!r} is a fixed parameter of {model.name}: the console cannot change it",
+                       "declare it tunable: true in the Master, or drop it here")  # fmt: skip
+        elif named.name not in tunable:
+            diag.error(named.loc, f"{named.name!r} is not a tunable parameter of {model.name}",
+                       closest(named.name, tunable))  # fmt: skip
+    for scope in layout.scopes:
+        for named in scope.signals:
+            if named.name.split("[")[0] not in signals:
+                diag.error(named.loc, f"{named.name!r} is not an input or output of {model.name}",
+                           closest(named.name, signals))  # fmt: skip
+    return diag
+
+
 def check_file(path: str | Path) -> Diagnostics:
-    """All problems of one diagram or system file (a system file has a top-level 'system:' key)."""
+    """All problems of one diagram, system file (top-level 'system:') or console layout
+    (top-level 'console:')."""
     try:
         data = yamlsrc.load(path)
     except DiagramError as e:
@@ -32,6 +77,8 @@ def check_file(path: str | Path) -> Diagnostics:
         from zerog_fmu.runtime.system import check_system_file
 
         return check_system_file(path)
+    if isinstance(data, dict) and "console" in data:
+        return check_console_file(path)
     from zerog_fmu.assemble import check_diagram
 
     diag, _ = check_diagram(path)

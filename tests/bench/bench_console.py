@@ -1,0 +1,226 @@
+"""Console benchmark (run by hand, not collected by pytest):
+
+    python tests/bench/bench_console.py [--seconds 10] [--cycles 3] [--system FILE] [--signals PATTERN ...]
+
+One runtime (`zerog run SYSTEM --realtime --console 127.0.0.1:0`, paced at 1 kHz, recording on) and,
+in this process, a console that goes through three phases of ``--seconds`` each, ``--cycles``
+times: *no console* (nothing attached), *subscribed*: attached and subscribed to every signal of
+the Master (``--signals``, default ``MASTER.*``) at 100 Hz (decimation 10), decoding the stream,
+and *+ status*: the same and polling ``status`` at 10 Hz, as a console window would. The loop's lateness and step cost per phase
+come exactly from the run's recording (telemetry columns), so both are measured in the same run on
+the same machine, interleaved to cancel drifts of the background load; 0.5 s at each phase
+boundary is left out (connect and disconnect are in neither phase).
+
+The system: ``--system``, else diagrams/systems/emulation.yaml when it loads, else the shipped
+diagrams/master.yaml and plant.yaml built as two FMUs (recording every signal), else the runtime
+benchmark's two 6-joint C FMUs (a controller stand-in ``ctl`` and the plant behind the I/O block).
+The Master is the first FMU of the system.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(REPO / "tests" / "runtime"))
+sys.path.insert(0, str(REPO / "tests" / "bench"))
+
+from bench_runtime import SYSTEM as FALLBACK  # noqa: E402  (the runtime benchmark's two-FMU system)
+
+from zerog_fmu.runtime.console_client import ConsoleClient  # noqa: E402
+from zerog_fmu.runtime.recorder import read_signals  # noqa: E402
+
+MARGIN_STEPS = 500
+
+
+def relaxed(system: Path, work: Path) -> Path:
+    """A copy of ``system`` in ``work`` (paths made absolute) whose overrun policy never faults: on a
+    loaded machine a fault would leave the Master unstepped and the phases not comparable."""
+    import yaml
+
+    data = yaml.safe_load(system.read_text())
+    nodes = list((data.get("fmus") or {}).values()) + [((data.get("io") or {}).get("plant") or {})]
+    for node in nodes:
+        for key in ("fmu", "diagram"):
+            if key in node:
+                node[key] = str((system.parent / node[key]).resolve())
+    data.setdefault("safety", {})["overrun"] = {"grace": "0 s", "hold": False, "max_consecutive": 10**6}
+    data["record"] = {"signals": (data.get("record") or {}).get("signals", "all"), "mat": False}
+    path = work / system.name
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def pick_system(given: str | None, work: Path) -> Path:
+    if given:
+        return relaxed(Path(given), work)
+    emulation = REPO / "diagrams" / "systems" / "emulation.yaml"
+    if emulation.is_file():
+        from zerog_fmu.runtime.system import load_system
+
+        try:
+            load_system(emulation)
+            return relaxed(emulation, work)
+        except Exception as e:  # not buildable here yet: fall back, and say so
+            print(f"(diagrams/systems/emulation.yaml not usable: {str(e).splitlines()[0]}; using a fallback)")
+    try:  # the shipped Master and plant diagrams as two FMUs, as tests/console/test_emulation_console.py
+        from zerog_fmu.assemble import compile_diagram
+        from zerog_fmu.fmu import build_fmu
+
+        sys.path.insert(0, str(REPO))
+        from tests.console.test_emulation_console import SYSTEM as EMULATION
+
+        fmus = {n: build_fmu(compile_diagram(REPO / "diagrams" / f"{n}.yaml"), work / f"{n}.fmu", fmi_version=2,
+                             progress=False) for n in ("master", "plant")}  # fmt: skip
+        path = work / "emulation_console.yaml"
+        path.write_text(EMULATION.format(**fmus).replace("record: {signals: [plant.q, plant.w, plant.tauI, "
+                                                         "master.u, master.tauId], mat: false}", "record: {mat: false}"))  # fmt: skip
+        return path
+    except Exception as e:
+        print(f"(the shipped master.yaml and plant.yaml did not build: {str(e).splitlines()[0]}; using the "
+              "runtime benchmark's C FMUs)")  # fmt: skip
+    import fmu_factory
+
+    fmu = fmu_factory.build_c_fmu(fmu_factory.joints6(), 2, work)
+    path = work / "console_bench.yaml"
+    path.write_text(FALLBACK.format(fmu=fmu))
+    return path
+
+
+class Runtime:
+    def __init__(self, system: Path, out: Path, seconds: float):
+        cmd = [sys.executable, "-m", "zerog_fmu.cli", "run", str(system), "--realtime", "--duration",
+               f"{seconds:g} s", "-o", str(out), "-q", "--console", "127.0.0.1:0"]  # fmt: skip
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        self.endpoint = ""
+        self.lines: list[str] = []
+        ready = threading.Event()
+
+        def drain():
+            for line in self.proc.stderr:
+                self.lines.append(line)
+                m = re.search(r"console listening on (\S+)", line)
+                if m:
+                    self.endpoint = m.group(1)
+                    ready.set()
+            ready.set()
+
+        threading.Thread(target=drain, daemon=True).start()
+        if not ready.wait(120) or not self.endpoint:
+            self.proc.kill()
+            raise SystemExit("the runtime did not start:\n" + "".join(self.lines))
+
+    def mark(self) -> int:
+        """The loop's current step (a short connection: ping, bye)."""
+        with ConsoleClient(self.endpoint, client="bench-mark") as con:
+            return con.request("ping")["step"]
+
+    def stop(self) -> str:
+        self.proc.send_signal(signal.SIGTERM)
+        out, _ = self.proc.communicate(timeout=120)
+        return out
+
+
+def console_phase(endpoint: str, signals: list[str], seconds: float, status_hz: float) -> dict:
+    """Attached and subscribed at 100 Hz, decoding every sample; polling status at ``status_hz``."""
+    from zerog_fmu.runtime.console_protocol import decode_samples
+
+    with ConsoleClient(endpoint, client="bench-console", timeout=10) as con:
+        sub = con.subscribe(signals, decimation=10)
+        rows, end, next_status, steps = 0, time.monotonic() + seconds, 0.0, []
+        while time.monotonic() < end:
+            msg = con.next_message(0.05)
+            if msg is not None and msg.get("type") == "samples" and msg["rows"]:
+                data = decode_samples(msg)
+                rows += len(data)
+                steps.append(data[:, 0])
+                sub.dropped = msg["dropped"]
+            if status_hz and time.monotonic() >= next_status:
+                con.status()
+                next_status = time.monotonic() + 1 / status_hz
+        all_steps = np.concatenate(steps) if steps else np.zeros(0)
+        gaps = int(np.sum(np.diff(all_steps) != 10)) if len(all_steps) > 1 else 0
+        return {"columns": len(sub.columns) - 1, "rows": rows, "dropped": sub.dropped, "gaps": gaps}
+
+
+def stats(rec: dict, ranges: list[tuple[int, int]]) -> dict:
+    steps = rec["step"].astype(int)
+    mask = np.zeros(len(steps), bool)
+    for a, b in ranges:
+        mask |= (steps >= a + MARGIN_STEPS) & (steps < b - MARGIN_STEPS)
+    late, ex = rec["late_us"][mask], rec["exec_us"][mask]
+    return {
+        "steps": int(mask.sum()),
+        "p50": float(np.percentile(late, 50)),
+        "p99": float(np.percentile(late, 99)),
+        "p99.9": float(np.percentile(late, 99.9)),
+        "max": float(late.max()),
+        "overruns": int(rec["overrun"][mask].sum()),
+        "exec p50": float(np.percentile(ex, 50)),
+        "exec p99": float(np.percentile(ex, 99)),
+    }
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seconds", type=float, default=10.0, help="length of each phase (s)")
+    ap.add_argument("--cycles", type=int, default=3, help="no-console / console cycles")
+    ap.add_argument("--system", help="system file (default: see above)")
+    ap.add_argument("--signals", nargs="+", help="what the console subscribes to (default: MASTER.*)")
+    args = ap.parse_args()
+    work = Path(tempfile.mkdtemp(prefix="zerog-bench-console-"))
+    system = pick_system(args.system, work)
+    total = 3 * args.cycles * (args.seconds + 1) + 30
+    rt = Runtime(system, work / "out", total)
+    time.sleep(2.0)  # start-up transients (the recorder's process, first pages) out of the way
+    with ConsoleClient(rt.endpoint, client="bench-setup") as con:
+        names = con.signals()["signals"]
+    master = names[0].split(".", 1)[0]
+    signals = args.signals or [f"{master}.*"]
+    phases: dict[str, list[tuple[int, int]]] = {"no console": [], "subscribed @100 Hz": [],
+                                                "+ status @10 Hz": []}  # fmt: skip
+    streams = []
+    for _ in range(args.cycles):
+        for label in phases:
+            a = rt.mark()
+            if label == "no console":
+                time.sleep(args.seconds)
+            else:
+                streams.append(
+                    console_phase(rt.endpoint, signals, args.seconds, 10.0 if "status" in label else 0)
+                )
+            phases[label].append((a, rt.mark()))
+    rt.stop()
+    rec = read_signals(work / "out")
+    results = {label: stats(rec, ranges) for label, ranges in phases.items()}
+    cols = streams[0]["columns"]
+    print(f"\nsystem {system.name}: a console subscribed to {' '.join(signals)} ({cols} signals) at 100 Hz, "
+          f"then also polling status at 10 Hz; {args.cycles} x {args.seconds:g} s per phase, interleaved; "
+          f"CPUs {os.cpu_count()}, load {os.getloadavg()[0]:.2f}")  # fmt: skip
+    print(f"stream: {sum(s['rows'] for s in streams)} rows received, {sum(s['dropped'] for s in streams)} dropped, "
+          f"{sum(s['gaps'] for s in streams)} gaps in the step sequence")  # fmt: skip
+    keys = ["steps", "p50", "p99", "p99.9", "max", "overruns", "exec p50", "exec p99"]
+    print(f"{'loop at 1 kHz (us)':24s}" + "".join(f"{k:>10s}" for k in keys))
+    base = results["no console"]
+    for label, s in results.items():
+        print(f"{label:24s}" + "".join(f"{s[k]:10.0f}" if k in ("steps", "overruns") else f"{s[k]:10.1f}"
+                                       for k in keys))  # fmt: skip
+    for label, s in list(results.items())[1:]:
+        ratio = [s[k] / base[k] if base[k] else float("nan") for k in keys]
+        print(f"{'ratio ' + label.split(' @')[0] + ' / none':24s}" + "".join(f"{r:10.2f}" for r in ratio))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
