@@ -23,6 +23,10 @@
 #     names: [NAME, ...]       its instances, in display order
 #     labels: [TEXT, ...]      optional: their display names
 #     parameters: [NAME, ...]  names inside one instance: joint j's panel edits <array>.<j>.<name>
+#   modes:                     optional: named operation modes, each one atomic batch of values
+#     - name: TEXT
+#       description: TEXT
+#       set: {NAME: VALUE, ...}
 #   scopes:                    plots, in display order
 #     - title: TEXT
 #       signals: [NAME, ...]   Master inputs or outputs drawn together (all of one width)
