@@ -552,6 +552,7 @@ class _Checker:
         )
 
     def resolve(self, text: str, where: Location, instances, io, want: str) -> tuple[Ref, Signal] | None:
+        text = text.strip()
         try:
             inst, var = parse_ref(text)
         except ValueError as e:

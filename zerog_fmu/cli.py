@@ -31,6 +31,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
+# What the extras bring: their absence is a user's install choice, not a bug.
+_COMPILER_MODULES = {"casadi", "control", "scipy", "matplotlib", "tqdm"}
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="zerog", description=__doc__)
     parser.add_argument("--version", action="version", version=f"zerog-fmu {_version()}")
@@ -75,6 +79,11 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         return int(args._run(args) or 0)
+    except ImportError as e:  # a compiler dependency missing on a runtime-only install
+        if e.name not in _COMPILER_MODULES:
+            raise
+        _unavailable(args.command, e)(args)
+        return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
