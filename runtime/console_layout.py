@@ -128,9 +128,9 @@ class ConsoleLayout:
                 diags.error(where, f"{label}: {why}")
             return checked
 
-        for g in self.groups:
-            names = [param(n, False) for n in g.parameters]
-            out.groups.append(ResolvedGroup(slug(g.title), g.title, [n for n in names if n]))
+        for group in self.groups:
+            resolved = [param(named, False) for named in group.parameters]
+            out.groups.append(ResolvedGroup(slug(group.title), group.title, [r for r in resolved if r]))
         for s in self.switches:
             full = param(s.parameter, True)
             if full is None:
@@ -144,10 +144,10 @@ class ConsoleLayout:
             out.switches[slug(s.label)] = ResolvedSwitch(full, s.label, {"on": 1.0, "off": 0.0}, safe, desc)
         for m in self.modes:
             values = {}
-            for n, v in m.values.items():
-                full = param(Named(n, m.locs[n]), True)
+            for pname, v in m.values.items():
+                full = param(Named(pname, m.locs[pname]), True)
                 if full is not None:
-                    values[full] = value(full, v, m.locs[n], f"mode {m.name}")
+                    values[full] = value(full, v, m.locs[pname], f"mode {m.name}")
             out.modes[m.name] = (m.description, values)
         for sc in self.scopes:
             columns: list[str] = []
@@ -167,9 +167,9 @@ class ConsoleLayout:
                     elems = [elems[i] for i in sc.elements]
                 columns += elems
             out.scopes[slug(sc.title)] = ResolvedScope(sc.title, columns, sc.labels, sc.unit)
-        for g in out.groups:
-            for n in g.parameters:
-                out.group_of.setdefault(_split_element(n)[0], g.name)
+        for rgroup in out.groups:
+            for pname in rgroup.parameters:
+                out.group_of.setdefault(_split_element(pname)[0], rgroup.name)
         if diags.errors:  # in the order of the file
             raise DiagramError(sorted(diags.errors, key=lambda e: (e.where.line, e.where.col)))
         return out
@@ -402,7 +402,7 @@ def _joint_groups(joints: Any, d: Diagnostics) -> list[Group]:
         labels = names
     params = _names(joints, "parameters", d, "joints")
     if not array:
-        d.error(joints.loc, "joints: 'array:' must name the subsystem array of the Master")
+        d.error(where, "joints: 'array:' must name the subsystem array of the Master")
         return []
     return [Group(str(label), [Named(f"{array}.{n}.{p.name}", p.loc) for p in params])
             for n, label in zip(names, labels)]  # fmt: skip

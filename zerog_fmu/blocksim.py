@@ -104,7 +104,7 @@ def simulate_block(
             row.append(np.broadcast_to(np.asarray(r, float).reshape(-1), (w,)))
         return np.concatenate(row) if row else np.zeros(0)
 
-    out = {n: np.zeros((steps, w)) for n, w in block.out_width.items()}
+    out: dict[str, np.ndarray] = {n: np.zeros((steps, w)) for n, w in block.out_width.items()}
     for i in range(steps):
         yv, xv = f(x, input_row(i), pnum, float(i))
         yflat = np.asarray(yv, dtype=float).reshape(-1)
@@ -112,7 +112,7 @@ def simulate_block(
         for n, w in block.out_width.items():
             out[n][i] = yflat[j : j + w]
             j += w
-        x = np.asarray(xv).reshape(-1)
+        x = np.asarray(xv, dtype=float).reshape(-1)
     out["t"] = np.arange(steps) * h
     return out
 
