@@ -594,7 +594,9 @@ class Master:
             if self.record:
                 columns = [c for n in self._record_names() for c in self._resolve(n)]
                 self._record_index = [i for _, i in columns]
-                self.recorder = Recorder(self.out_dir, [c for c, _ in columns], mat=sp.record.mat)
+                self.recorder = Recorder(
+                    self.out_dir, [c for c, _ in columns], mat=sp.record.mat, wait_when_full=self.fast
+                )
                 self.recorder.start()
             io = self.io_spec.backend if self.io_spec else "none"
             pace = "fast" if self.fast else f"real time x{self.rt_factor:g}"

@@ -3,7 +3,8 @@ memory; a separate writer process (``python -m zerog_fmu.runtime.recorder``) str
 
 Why a process and not a thread: a writer thread formatting CSV would hold the GIL and delay the
 loop's wake-ups by up to the interpreter's switch interval. The loop's cost per step is two
-``memmove`` calls and one counter store; it never blocks (a full ring drops rows and says so).
+``memmove`` calls and one counter store; paced, it never blocks (a full ring drops rows and says
+so); as fast as possible (no deadline) it waits for the writer, so no row is lost.
 
 Files in the output directory:
 
@@ -31,6 +32,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -61,8 +63,16 @@ def _shm_dir() -> str:
 class Recorder:
     """The loop's side: ``row_address()``, ``commit()``, ``event()``; ``close()`` at the end."""
 
-    def __init__(self, out_dir: Path, signal_names: list[str], mat: bool = True, capacity: int = 1 << 15):
+    def __init__(
+        self,
+        out_dir: Path,
+        signal_names: list[str],
+        mat: bool = True,
+        capacity: int = 1 << 15,
+        wait_when_full: bool = False,
+    ):
         self.out_dir = Path(out_dir)
+        self.wait_when_full = wait_when_full  # fast mode: no deadline to keep, so lose no row
         self.names = list(TELEMETRY) + list(signal_names)
         self.ncols = len(self.names)
         self.capacity = capacity
@@ -100,11 +110,14 @@ class Recorder:
 
     # --- called by the loop ------------------------------------------------------------------------
     def row_address(self) -> int:
-        """Where the next row goes, or 0 if the ring is full (the row is dropped and counted)."""
+        """Where the next row goes, or 0 if the ring is full (the row is dropped and counted). With
+        ``wait_when_full`` (as fast as possible: no deadline) the loop waits for the writer instead."""
         produced = self.produced
-        if produced - self._consumed.value >= self.capacity:
-            self.dropped += 1
-            return 0
+        while produced - self._consumed.value >= self.capacity:
+            if not self.wait_when_full or self.proc is None or self.proc.poll() is not None:
+                self.dropped += 1
+                return 0
+            time.sleep(0.0005)
         return self.rows_base + (produced % self.capacity) * self.row_bytes
 
     def commit(self) -> None:

@@ -111,6 +111,8 @@ def run_runtime(
     rec = loadmat(work / "recording" / "recording.mat")
     columns = [str(np.asarray(c).reshape(-1)[0]) for c in np.asarray(rec["columns"]).reshape(-1)]
     data = np.asarray(rec["data"], float)
+    if len(data) != summary["steps"]:
+        raise RuntimeError(f"the recording has {len(data)} rows for {summary['steps']} steps")
     index = {c: i for i, c in enumerate(columns)}
     signals: dict[str, np.ndarray] = {"t": data[:, index["time"]]}
     for name, (inst, var) in SOURCES.items():
