@@ -295,7 +295,10 @@ def run_experiment(
     if backend == "runtime":
         from .experiment_runtime import run_runtime
 
-        signals = run_runtime(scenario, duration, params, dict(overrides or {}), progress)
+        # the FMUs, the system file and the runtime's recording stay beside metrics.json
+        signals = run_runtime(
+            scenario, duration, params, dict(overrides or {}), progress, Path(out_dir) / "runtime"
+        )
         check = cross_check(signals, run_reference(model, duration, params, progress))
     else:
         signals, check = run_reference(model, duration, params, progress), None
