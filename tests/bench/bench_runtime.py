@@ -52,6 +52,17 @@ connections:
 LENIENT = "\nsafety:\n  overrun: {max_consecutive: 1000000}\n"
 
 
+def lenient(text: str) -> str:
+    """The system file with an overrun policy that measures instead of stopping (replacing the
+    file's own ``safety:`` and ``console:`` sections: the benchmark opens no console)."""
+    import yaml
+
+    data = yaml.safe_load(text)
+    data.pop("console", None)
+    data["safety"] = {**(data.get("safety") or {}), "overrun": {"max_consecutive": 1000000}}
+    return yaml.safe_dump(data, sort_keys=False)
+
+
 @dataclass
 class Pair:
     """A controller FMU and a plant FMU (FMI 2.0) wired as in a system file, by scalar names."""
@@ -260,7 +271,7 @@ def main() -> int:
         text = args.system.resolve().read_text()
         base = args.system.resolve().parent
         system = base / f".bench-{os.getpid()}.yaml"  # beside the original: relative paths keep working
-        system.write_text(text + LENIENT)
+        system.write_text(lenient(text))
         label = args.system.name
     else:
         fmu = fmu_factory.build_c_fmu(fmu_factory.joints6(), 2, work)
