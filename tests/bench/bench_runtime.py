@@ -230,10 +230,13 @@ def paced(system: Path, seconds: float, out: Path, fifo: bool) -> dict:
     text = system.read_text()
     if fifo:  # pin the loop to the last CPU and ask for SCHED_FIFO (the runtime says if refused)
         text += f"pacing: {{cpu: {os.cpu_count() - 1}, priority: 80, lock_memory: true}}\n"
-    path = system.parent / f"{out.name}.yaml"
+    path = system.parent / f".{out.name}-{os.getpid()}.yaml"  # beside it: relative paths keep working
     path.write_text(text)
-    master = Master(load_system(path), mode="realtime", out_dir=out, log=lambda m: print(f"  ({m})"))
-    summary = master.run(seconds)
+    try:
+        master = Master(load_system(path), mode="realtime", out_dir=out, log=lambda m: print(f"  ({m})"))
+        summary = master.run(seconds)
+    finally:
+        path.unlink(missing_ok=True)
     rec = read_signals(out)
     late = rec["late_us"]
     return {
