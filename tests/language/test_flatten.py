@@ -219,3 +219,16 @@ def test_structural_zero_driving_a_vector_input(write):
     )
     r = simulate_model(compile_diagram(p), 0.001, inputs={"u": 2.0})
     assert r["y"][0].tolist() == [2.0, 0.0, 2.0]
+
+
+def test_user_blocks_from_the_environment_and_the_command_line(write, monkeypatch, capsys):
+    from zerog_fmu.cli import main
+
+    write("envblocks/thrice.py", USER_BLOCK.format(name="Thrice", feedthrough=True))
+    write("cliblocks/quad.py", USER_BLOCK.format(name="Quad", feedthrough=True))
+    p_env = write("env.yaml", ONE_BLOCK.format(name="Thrice").replace("block_paths: [myblocks]\n", ""))
+    p_cli = write("cli.yaml", ONE_BLOCK.format(name="Quad").replace("block_paths: [myblocks]\n", ""))
+    monkeypatch.setenv("ZEROG_BLOCK_PATH", str(p_env.parent / "envblocks"))
+    assert compile_diagram(p_env).dependencies == {"y": ["u"]}
+    assert main(["check", "--blocks", str(p_cli.parent / "cliblocks"), str(p_cli)]) == 0
+    assert "ok" in capsys.readouterr().out
