@@ -77,7 +77,8 @@ def run_runtime(
 
     from .experiment import diagrams_folder
 
-    work = Path(work_dir) if work_dir else Path(tempfile.mkdtemp(prefix="zerog-experiment-"))
+    # absolute: the system file names the FMUs, and a system file's paths are relative to itself
+    work = (Path(work_dir) if work_dir else Path(tempfile.mkdtemp(prefix="zerog-experiment-"))).resolve()
     work.mkdir(parents=True, exist_ok=True)
     folder = diagrams_folder()
     compile_time = split_by_instance(overrides)

@@ -40,3 +40,14 @@ def test_runtime_metrics_match_the_reference_run(runtime_run, tmp_path):
     )
     for key in ("velocity_tracking_error", "torque_tracking_error", "emulation_error"):
         assert rt[key] == ref[key], (key, rt[key], ref[key])
+
+
+def test_relative_output_folder(tmp_path, monkeypatch):
+    """`zerog experiment impulsive -o out/x` from any working directory (the README's main job)."""
+    monkeypatch.chdir(tmp_path)
+    result = run_experiment(
+        "impulsive", "out/x", duration=0.5, backend="runtime", identify_poses=0, figures=False
+    )
+    assert result["cross_check"]["samples"] == 501
+    assert (tmp_path / "out" / "x" / "metrics.json").exists()
+    assert (tmp_path / "out" / "x" / "runtime" / "master.fmu").exists()
