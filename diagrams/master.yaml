@@ -83,6 +83,7 @@ parameters:
 
   # --- workspace guard (WorkspaceGuard) and pose feedback (PoseFeedback) ---
   guard_enable:   {value: 1, min: 0, max: 1, tunable: true, unit: "1", description: "1: leave emulation before a joint limit or a singularity"}
+  guard_rest:     {value: 1, min: 0, max: 1, tunable: true, unit: "1", description: "1: while the workspace guard holds, every joint is at rest (no Coulomb compensation, m^, c^, Fc^ frozen); 0: the laws go on"}
   guard_release:  {value: 0, min: 0, max: 1, tunable: true, unit: "1", description: "1: leave the guard's hold and emulate again"}
   guard_linear_deceleration:  {value: 0.2, min: 1e-6, unit: m/s^2, tunable: true, description: "largest deceleration of the prototype's centre of mass when the guard stops it"}
   guard_angular_deceleration: {value: 0.5, min: 1e-6, unit: rad/s^2, tunable: true, description: "largest angular deceleration of the prototype when the guard stops it"}
@@ -241,6 +242,10 @@ blocks:
   valves:       {type: Constant, params: {value: mode_valves*ones(6)}}
   adaptation:   {type: Constant, params: {value: mode_adaptation*ones(6)}}
   compensation: {type: Constant, params: {value: mode_compensation*ones(6)}}
+  held:
+    type: Expression
+    description: "every joint at rest while the workspace guard holds: no Coulomb compensation, its law frozen (on the rate noise alone Fc^ can only fall, into a negative compensation that chatters)"
+    params: {formula: "k*(mode > 1.5)*ones(6)", inputs: "mode", input_widths: 1, width: 6, names: "k", values: [guard_rest]}
 
   # --- the six joint controllers (Fig. 4.5), one value per joint ---
   # Tuning rule (imperfections on): with m the joint's effective inertia at the home pose (links and
@@ -257,7 +262,11 @@ blocks:
   # factor 2 around the initial estimates; dead zones at about 3 deviations of the noise on the
   # velocity error (m^, c^, Fc^; none on g^, the integral action) and on the torque error;
   # sigma-modification of 0.01-0.02 1/s; Q^ adapts only while |u| > 0.1, P^ while |w| > 0.05 rad/s,
-  # m^ while |wd'| > 0.05 rad/s^2, c^ while |wd| > 0.01 rad/s. The rate observers (kinematic
+  # m^ while |wd'| > 0.05 rad/s^2, c^ while |wd| > 0.01 rad/s. Below a desired rate of 0.002 rad/s
+  # (rest_rate, a tenth of a degree a second; and while the workspace guard holds) a joint is at
+  # rest: no Coulomb compensation on its noisy rate, m^, c^, Fc^ frozen (measured: the worst valve's
+  # reversals over the impulsive run's first minute 5.1 -> 1.5 1/s, over 300 s 1.05 -> 0.56; a
+  # 1000 kg satellite under three times the push, 120 s: 68 -> 4.7). The rate observers (kinematic
   # Kalman filters, observer_model 0) use an acceleration random-walk density sigma_d of 60
   # rad/s^2/sqrt(s), 8 on the Azimuth: a slower estimate keeps the rate noise out of the valve of
   # the heaviest joint, which creeps at rest (300 s, measured: Azimuth valve reversals 32 -> 0.5
@@ -276,6 +285,7 @@ blocks:
       K1_max:  [1880, 1664, 944, 240, 136, 7.2]
       w_K1:    [0.05, 0.05, 0.05, 0.05, 0.05, 0.05]
       b:       [200, 200, 200, 200, 200, 200]
+      rest_rate: [0.002, 0.002, 0.002, 0.002, 0.002, 0.002]
       lm:      [7673, 6792, 3853, 980, 555, 29.4]
       lc:      [7673, 6792, 3853, 980, 555, 29.4]
       lF:      [76730, 67920, 38530, 9796, 5551, 294]
@@ -333,7 +343,8 @@ connections:
   - kinematics.manipulability -> workspace_guard.manipulability
   - workspace_guard.v_out -> pose_feedback.v
   - workspace_guard.v_dot_out -> acceleration_inverse.v
-  - workspace_guard.mode -> guard_mode, pose_feedback.hold
+  - workspace_guard.mode -> guard_mode, pose_feedback.hold, held.mode
+  - held.y -> joints.rest
   - workspace_guard.reason -> guard_reason
   - workspace_guard.event_step -> guard_event_step
   - kinematics.p_com -> pose_feedback.p

@@ -118,6 +118,16 @@ class AdaptiveVelocityLoop(Block):
     dominates, lower gain at speed, where payload and actuator flexibility would make it ring.
     Estimates (output ``estimates``) = [m, c, Fc, g]; ``friction`` = c^ w + Fc^ tanh(b w), the
     estimated friction at the measured rate (for a joint model, e.g. an observer's).
+
+    At rest (the ``rest`` switch on, e.g. the workspace guard's hold, or |wd| < ``rest_rate``):
+    the Coulomb term Fc^ tanh(b w) is left out of tauId and the laws of m^, c^, Fc^ are frozen (their
+    sigma leak towards theta0 goes on, as in the excitation freeze); g^, the loop's integral action,
+    goes on holding the joint. With wd = 0 the measured w is noise and creep, the
+    Coulomb term a dither on it, and Fc^' = -lF tanh(b w) w can only lower Fc^ (w tanh(b w) >= 0):
+    measured in a 300 s run held from 4 s, the Yaw's Fc^ fell to -12 N m, a negative friction
+    compensation on the rate noise, and its valve reversed 37 times a second; a 1000 kg
+    satellite, whose pushes leave the joints creeping at 1e-4 rad/s, had the Yaw's Fc^ at -15 N m
+    and its valve reversing 68 times a second (4.7 with rest_rate 0.002 rad/s).
     """
 
     inputs = {
@@ -129,9 +139,12 @@ class AdaptiveVelocityLoop(Block):
         "enable": switch_port("joint enabled"),
         "adapt": switch_port("adaptation on"),
         "compensate": switch_port("subtract tau_ext (direct compensation)"),
+        "rest": switch_port("the joint is held at rest (no Coulomb compensation, m^, c^, Fc^ frozen)"),
     }
     outputs = {
-        "tauId": Port(1, feedthrough=("wd", "wd_dot", "w", "tau_ext", "tau_g", "compensate"), unit="N m"),
+        "tauId": Port(
+            1, feedthrough=("wd", "wd_dot", "w", "tau_ext", "tau_g", "compensate", "rest"), unit="N m"
+        ),
         "K1": Port(1, feedthrough=("wd",), unit="N m s/rad"),
         "estimates": Port(4, unit="kg m^2, N m s/rad, N m, N m", description="[m, c, Fc, g] estimates"),
         "friction": Port(1, feedthrough=("w",), unit="N m", description="c^ w + Fc^ tanh(b w)"),
@@ -143,6 +156,13 @@ class AdaptiveVelocityLoop(Block):
         "K1_max": Param(800.0, unit="N m s/rad", bounds=(0, None), tunable=True, description="K1 at rest"),
         "w_K1": Param(0.05, unit="rad/s", bounds=(1e-6, None), tunable=True, description="speed scale of K1"),
         "b": Param(200.0, unit="s/rad", bounds=(100, 400), tunable=True, description="tanh(b w) for sgn(w)"),
+        "rest_rate": Param(
+            0.0,
+            unit="rad/s",
+            bounds=(0, None),
+            tunable=True,
+            description="|wd| below this is rest (0: only the rest switch)",
+        ),
         "lm": Param(
             500.0, unit="kg m^2 s^2/rad^2", bounds=(0, None), tunable=True, description="adaptation gain of m"
         ),
@@ -176,6 +196,10 @@ class AdaptiveVelocityLoop(Block):
     def setup(self) -> None:
         _check_box(self, "theta_min", "theta_max", "theta0")
 
+    def at_rest(self, u: Signals, p: Signals) -> Any:
+        """The joint is commanded to rest: the ``rest`` switch, or |wd| below ``rest_rate``."""
+        return ca.logic_or(switch_on(u.rest), ca.fabs(u.wd) < p.rest_rate)
+
     def gain(self, u: Signals, p: Signals) -> Any:
         return p.K1_min + (p.K1_max - p.K1_min) * ca.exp(-ca.fabs(u.wd) / p.w_K1)
 
@@ -183,7 +207,8 @@ class AdaptiveVelocityLoop(Block):
         m, c, Fc, g = (x.theta[i] for i in range(4))
         K1 = self.gain(u, p)
         comp = ca.if_else(switch_on(u.compensate), u.tau_ext, 0)
-        tau = m * u.wd_dot + c * u.wd + g + u.tau_g + Fc * ca.tanh(p.b * u.w) - comp - K1 * (u.w - u.wd)
+        coulomb = ca.if_else(self.at_rest(u, p), 0, Fc * ca.tanh(p.b * u.w))
+        tau = m * u.wd_dot + c * u.wd + g + u.tau_g + coulomb - comp - K1 * (u.w - u.wd)
         friction = c * u.w + Fc * ca.tanh(p.b * u.w)
         return {"tauId": tau, "K1": K1, "estimates": x.theta, "friction": friction}
 
@@ -191,7 +216,8 @@ class AdaptiveVelocityLoop(Block):
         e = dead_zone(u.w - u.wd, as_casadi(p.dead_zone))
         phi = ca.vertcat(u.wd_dot, u.wd, ca.tanh(p.b * u.w), 1)
         law = -ca.vertcat(p.lm, p.lc, p.lF, p.lg) * phi * e
-        rate = robust_rate(law, phi, x.theta, p)
+        frozen = ca.vertcat(1, 1, 1, 0) * self.at_rest(u, p)  # m^, c^, Fc^ frozen at rest; g^ goes on
+        rate = robust_rate(law * (1 - frozen), phi, x.theta, p)
         active = ca.logic_and(switch_on(u.enable), switch_on(u.adapt))
         return {
             "theta": adapted(x.theta, rate, ctx.h, active, as_casadi(p.theta_min), as_casadi(p.theta_max))

@@ -25,6 +25,7 @@ parameters:
   K1_max:   {value: 800, min: 0, unit: N m s/rad, tunable: true, description: velocity-loop gain at rest (friction dominates)}
   w_K1:     {value: 0.05, min: 1e-6, unit: rad/s, tunable: true, description: desired speed at which K1 has fallen 63 % of the way to K1_min}
   b:        {value: 200, min: 100, max: 400, unit: s/rad, tunable: true, description: "tanh(b w) replaces sgn(w) in the Coulomb term"}
+  rest_rate: {value: 0, min: 0, unit: rad/s, tunable: true, description: "a desired rate |wd| below this is rest: no Coulomb compensation, m^, c^, Fc^ frozen (0: only the rest input)"}
   lm:       {value: 500, min: 0, tunable: true, unit: "kg m^2 s^2/rad^2", description: adaptation gain of the inertia estimate m^}
   lc:       {value: 5000, min: 0, tunable: true, unit: "N m s^2/rad^3", description: adaptation gain of the viscous friction estimate c^}
   lF:       {value: 2e4, min: 0, tunable: true, unit: "N m/rad", description: adaptation gain of the Coulomb friction estimate Fc^}
@@ -93,6 +94,7 @@ inputs:
   valves:   {width: 1, unit: "1", description: "Console switch: 1 valves commanded, 0 all valves closed"}
   adapt:    {width: 1, unit: "1", description: "Console switch: 1 adaptation on, 0 estimates frozen"}
   compensate: {width: 1, unit: "1", description: "Console switch: 1 direct compensation of the sensed wrench (tau_ext)"}
+  rest:     {width: 1, unit: "1", description: "switch: 1 the joint is held at rest (the workspace guard's hold): no Coulomb compensation, m^, c^, Fc^ frozen, g^ goes on"}
 
 outputs:
   u:        {width: 1, unit: "1", description: valve command}
@@ -151,6 +153,7 @@ blocks:
       K1_max: K1_max
       w_K1: w_K1
       b: b
+      rest_rate: rest_rate
       lm: lm
       lc: lc
       lF: lF
@@ -184,6 +187,7 @@ connections:
   - joint_on.y -> velocity_loop.enable, torque_loop.enable
   - adapt -> velocity_loop.adapt, torque_loop.adapt
   - compensate -> velocity_loop.compensate
+  - rest -> velocity_loop.rest
   - w -> rate_choice.in1, observer.w
   - q -> observer.q
   - observer.w_hat -> rate_choice.in2, joint_model.w

@@ -124,6 +124,7 @@ def emulation_loop(
                 f"vel{i}.enable": 1.0,
                 f"vel{i}.adapt": 1.0,
                 f"vel{i}.compensate": compensate,
+                f"vel{i}.rest": 0.0,
                 f"der{i}.u": f"vel{i}.tauId",
                 f"tq{i}.tauId": f"vel{i}.tauId",
                 f"tq{i}.tauId_dot": f"der{i}.y",

@@ -46,6 +46,7 @@ def joint_loop(enable=1.0, adapt=1.0, plant=None):
         "vel.enable": enable,
         "vel.adapt": adapt,
         "vel.compensate": 1.0,
+        "vel.rest": 0.0,
         "deriv.u": "vel.tauId",
         "torque.tauId": "vel.tauId",
         "torque.tauId_dot": "deriv.y",
@@ -118,6 +119,7 @@ def test_velocity_loop_law_one_step():
         "enable": 1,
         "adapt": 1,
         "compensate": 1,
+        "rest": 0,
     }
     out = simulate_block(vel, 2, H, ins)
     p = {k: np.asarray(v, float) for k, v in vel.p.items()}
@@ -134,6 +136,37 @@ def test_velocity_loop_law_one_step():
     assert no_comp["tauId"][0, 0] - out["tauId"][0, 0] == pytest.approx(40.0, rel=1e-12)
 
 
+@pytest.mark.parametrize("how", ["switch", "rest_rate"])
+def test_velocity_loop_at_rest_leaves_out_the_coulomb_term_and_adapts_only_g(how):
+    """Held at rest (the rest switch, or |wd| below rest_rate): tauId of (1.8) without the
+    Coulomb term Fc^ tanh(b w), m^, c^, Fc^ unchanged (no sigma leak here), g^ one Euler step of
+    -lg e; by hand."""
+    vel = AdaptiveVelocityLoop(rest_rate=0.001 if how == "rest_rate" else 0.0)
+    wd, w = 0.0005, -0.004  # creep against a desired rate below the threshold
+    ins = {
+        "wd": wd,
+        "wd_dot": 0.0,
+        "w": w,
+        "tau_ext": 0.0,
+        "tau_g": 10.0,
+        "enable": 1,
+        "adapt": 1,
+        "compensate": 0,
+        "rest": 1 if how == "switch" else 0,
+    }
+    out = simulate_block(vel, 2, H, ins)
+    p = {k: np.asarray(v, float) for k, v in vel.p.items()}
+    m, c, Fc, g = p["theta0"]
+    assert Fc != 0
+    K1 = p["K1_min"] + (p["K1_max"] - p["K1_min"]) * math.exp(-wd / p["w_K1"])
+    assert out["tauId"][0, 0] == pytest.approx(c * wd + g + 10.0 - K1 * (w - wd), rel=1e-12)
+    expected = p["theta0"] + H * np.array([0.0, 0.0, 0.0, -p["lg"] * (w - wd)])
+    assert np.array_equal(out["estimates"][1][:3], p["theta0"][:3])
+    assert out["estimates"][1][3] == pytest.approx(expected[3], rel=1e-12)
+    moving = simulate_block(vel, 2, H, {**ins, "rest": 0, "wd": 0.01})
+    assert not np.array_equal(moving["estimates"][1][:3], p["theta0"][:3])  # the laws act again
+
+
 def test_K1_is_scheduled_on_the_desired_speed():
     vel = AdaptiveVelocityLoop(K1_min=100.0, K1_max=500.0, w_K1=0.1)
     speeds = np.array([0.0, 0.1, -0.1, 1.0])
@@ -146,6 +179,7 @@ def test_K1_is_scheduled_on_the_desired_speed():
         "enable": 1,
         "adapt": 0,
         "compensate": 0,
+        "rest": 0,
     }
     K1 = simulate_block(vel, 4, H, ins)["K1"][:, 0]
     assert K1 == pytest.approx(
@@ -196,6 +230,7 @@ def steady_inputs(w) -> dict:
         "enable": 1,
         "adapt": 1,
         "compensate": 0,
+        "rest": 0,
     }
 
 
@@ -285,6 +320,7 @@ def noisy_joint_loop(robust: bool, steps: int) -> dict:
         "vel.enable": 1.0,
         "vel.adapt": 1.0,
         "vel.compensate": 0.0,
+        "vel.rest": 0.0,
         "deriv.u": "vel.tauId",
         "torque.tauId": "vel.tauId",
         "torque.tauId_dot": "deriv.y",

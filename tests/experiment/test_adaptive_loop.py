@@ -2,7 +2,7 @@
 on the nominal plant (ideal sensors): with the friction feed-forward off, so that the Coulomb
 friction estimates Fc^ must learn the plant's friction (their projection box widened to let
 them, and their leak and dead zone off: the shipped ones suit a residual beside the friction
-model), the same manoeuvre repeated every
+model; no rest below a desired rate, which would freeze them), the same manoeuvre repeated every
 8 s is tracked better each time, and the estimates stay inside their boxes and approach the
 plant's values."""
 
@@ -69,6 +69,7 @@ def run(tmp_path_factory):
         learning[f"master.joints.{j}.Fc_max"] = 1000
         learning[f"master.joints.{j}.sigma_velocity"] = "[0.01, 0.01, 0, 0]"
         learning[f"master.joints.{j}.dead_zone_velocity"] = "[0.003, 0.003, 0, 0]"
+        learning[f"master.joints.{j}.rest_rate"] = 0  # at rest Fc^ would be frozen, its term left out
     model = compile_diagram(path, {**no_friction_model, **learning})
     return model, simulate_model(model, 4 * PERIOD)
 

@@ -208,7 +208,7 @@ parameters:
   K1_min: {value: 400, min: 0, tunable: true, unit: N m s/rad}
   K1_max: {value: 800, min: 0, tunable: true, unit: N m s/rad}
   K2: {value: 150, min: 0, tunable: true, unit: 1/s}
-inputs: {wd: 1, wd_dot: 1, w: 1, tau_ext: 1, tau_g: 1, tauI: 1, enable: 1, adapt: 1, compensate: 1}
+inputs: {wd: 1, wd_dot: 1, w: 1, tau_ext: 1, tau_g: 1, tauI: 1, enable: 1, adapt: 1, compensate: 1, rest: 1}
 outputs: {u: 1, tauId: 1}
 blocks:
   vl: {type: AdaptiveVelocityLoop, params: {K1_min: K1_min, K1_max: K1_max}}
@@ -226,6 +226,7 @@ connections:
   - enable -> vl.enable, tl.enable
   - adapt -> vl.adapt, tl.adapt
   - compensate -> vl.compensate
+  - rest -> vl.rest
   - tauI -> tl.tauI
   - vl.tauId -> fd.u, tl.tauId, tauId
   - fd.y -> tl.tauId_dot
@@ -239,7 +240,7 @@ MASTER6_YAML = """
 diagram: master6
 description: six adaptive joint controllers, a stand-in for the master
 step: 1 ms
-inputs: {wd: 6, wd_dot: 6, w: 6, tau_ext: 6, tau_g: 6, tauI: 6, enable: 6, adapt: 6, compensate: 6}
+inputs: {wd: 6, wd_dot: 6, w: 6, tau_ext: 6, tau_g: 6, tauI: 6, enable: 6, adapt: 6, compensate: 6, rest: 6}
 outputs: {u: 6, tauId: 6}
 blocks:
   joints:
@@ -258,6 +259,7 @@ connections:
   - enable -> joints.enable
   - adapt -> joints.adapt
   - compensate -> joints.compensate
+  - rest -> joints.rest
   - joints.u -> u
   - joints.tauId -> tauId
 """
@@ -273,7 +275,8 @@ def write_master6(folder) -> Path:
 
 
 def master6_inputs(n: int, h: float = H) -> np.ndarray:
-    """Joint-like signals (n, 54): wd, wd_dot, w, tau_ext, tau_g, tauI per joint; switches on."""
+    """Joint-like signals (n, 60): wd, wd_dot, w, tau_ext, tau_g, tauI per joint; switches on, the
+    rest switch on for a stretch of each joint's period (its other path of the velocity loop)."""
     t = np.arange(n)[:, None] * h
     j = np.arange(6)[None, :]
     wd = 0.2 * np.sin(t * (1 + 0.1 * j))
@@ -283,4 +286,5 @@ def master6_inputs(n: int, h: float = H) -> np.ndarray:
     tau_g = 100.0 + 0 * t + 10 * j
     tau_i = 50 * np.sin(2 * t + j)
     ones = np.ones((n, 6))
-    return np.hstack([wd, wd_dot, w, tau_ext, tau_g, tau_i, ones, ones, ones])
+    rest = (np.sin(0.9 * t + j) > 0.7).astype(float)
+    return np.hstack([wd, wd_dot, w, tau_ext, tau_g, tau_i, ones, ones, ones, rest])
