@@ -271,7 +271,7 @@ COUNT_REFRESHES = """
 let first = null;
 for (const root of Bokeh.documents[0].roots())
   for (const m of root.references())
-    if (!first && (m.name || '').startsWith('scope-') && m.data.t.length > 1) first = m;
+    if (!first && m.name === 'scopes' && m.data.t.length > 1) first = m;
 if (!first) return false;  // the Scopes tab is made when first shown: not there yet
 window.zerogRefreshes = 0;
 first.streaming.connect(() => window.zerogRefreshes++);

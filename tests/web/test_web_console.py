@@ -37,6 +37,9 @@ return out;
 """
 )
 
+# the scopes' shared time axis set as a user's zoom sets it (BokehJS syncs it to the server)
+ZOOM = "const x = live('scopes-time'); x.setv({start: arguments[0], end: arguments[1]}); return true;"
+
 
 def _status_step(b: Browser) -> int:
     import re
@@ -87,7 +90,28 @@ def test_the_page_operates_a_running_runtime(system_file, runtime, servo_model, 
         # a scope's data, after a second more of the run
         browser.tab("tabs", "Scopes")
         browser.wait(lambda: _status_step(browser) > k_switch + 1000, what="a second more")
-        data = browser.wait(lambda: browser.js(SCOPE_DATA, "scope-position"), what="the position scope")
+        data = browser.wait(lambda: browser.js(SCOPE_DATA, "scopes"), what="the scopes' points")
+        # paused, then zoomed to half a second: every plot redrawn from every step
+        h = servo_model.step
+        browser.find("pause", "button").click()
+        t_end = float(data["t"][-1])
+        browser.js(LIVE + ZOOM, t_end - 0.6, t_end - 0.1)
+
+        def every_step():
+            d = browser.js(SCOPE_DATA, "scopes")
+            return d if d and np.all(np.abs(np.diff(d["t"]) - h) < 1e-9) else None
+
+        zoomed = browser.wait(every_step, what="the paused scopes' detail")
+        # resumed: live envelopes again, of 10 steps
+        browser.find("pause", "button").click()
+        browser.wait(
+            lambda: (
+                (d := browser.js(SCOPE_DATA, "scopes"))
+                and d["t"][-1] > t_end
+                and d["t"][1] - d["t"][0] > 5 * h
+            ),
+            what="the live scopes after Resume",
+        )
         png = browser.screenshot()
         (tmp_path / "scopes.png").write_bytes(png)
         assert not_blank(png) > 0.03, "the scopes' screenshot is blank"
@@ -118,7 +142,9 @@ def test_the_page_operates_a_running_runtime(system_file, runtime, servo_model, 
     y = rec["servo.y[1]"]
     inside = first + 10 <= n
     complete = 0
-    for j, (b0, lo, hi, m, count) in enumerate(zip(first, data["lo0"], data["hi0"], data["m0"], data["n"])):
+    for j, (b0, lo, hi, m, count) in enumerate(
+        zip(first, data["position:lo0"], data["position:hi0"], data["position:m0"], data["n"])
+    ):
         if inside[j]:
             seg = y[b0 : b0 + 10]
             if count == 10:
@@ -129,6 +155,12 @@ def test_the_page_operates_a_running_runtime(system_file, runtime, servo_model, 
             else:  # the console stream dropped samples of this bucket (a starved console process)
                 assert 0 < count < 10 and seg.min() <= lo <= hi <= seg.max()
     assert complete >= len(t) // 2, f"{complete} of {len(t)} points had all their samples"
+    # the zoomed detail: each step's own value, between the two times the axis was set to
+    t = np.asarray(zoomed["t"])
+    steps = np.rint(t / h).astype(int)
+    assert len(t) >= 400 and t[0] >= t_end - 0.6 - 1e-9 and t[-1] <= t_end - 0.1 + 1e-9
+    for key in ("lo0", "hi0", "m0"):
+        np.testing.assert_array_equal(np.asarray(zoomed[f"position:{key}"]), y[steps])
 
 
 def test_several_browsers_at_once_and_a_runtime_restarted_at_the_same_endpoint(

@@ -11,8 +11,8 @@ the robot link, the connection to the runtime) and, in a fault, a banner with it
   edited in place and sent as one batch by the panel's Apply, which shows the step from which the
   runtime applied it, or its reasons for refusing;
 * **Scopes**: one plot per scope, live at 20 refreshes a second as min/max envelopes of 10 steps
-  with their mean (nothing hidden), time in simulated seconds; Pause freezes them, and zooming a
-  paused scope redraws it from every step of the last 30 s;
+  with their mean (nothing hidden), time in simulated seconds on one axis for all; Pause freezes
+  them, and zooming a paused scope redraws them all from every step of the last 30 s;
 * **Diagram**: the Master's picture (``zerog draw``), with the values of its signals on hover.
 
 ``ConsolePage.update`` runs every ``REFRESH_MS`` in the session; it reads the shared
@@ -146,23 +146,17 @@ class Panel:
 
 
 class ScopePlot:
-    """One scope: a band (min to max) and a mean line per element, streamed from the link."""
+    """One scope's figure: a band (min to max) and a mean line per element, drawn from its columns
+    (``"KEY:loJ"``, ``"KEY:hiJ"``, ``"KEY:mJ"``) of the page's one source, on the page's one time axis."""
 
-    def __init__(self, page: ConsolePage, scope: Scope, h: float):
-        self.page, self.scope, self.h = page, scope, h
-        self.cols = scope.index - 1  # into the live envelope's columns
-        data: dict[str, Any] = {"t": np.zeros(0), "n": np.zeros(0, np.int64)}
-        for j in range(len(scope.columns)):
-            for key in ("lo", "hi", "m"):
-                data[f"{key}{j}"] = np.zeros(0)
-        self.source = ColumnDataSource(data, name=f"scope-{scope.key}")
-        self.x = Range1d(start=0, end=page.window_s)
+    def __init__(self, scope: Scope, source: ColumnDataSource, x: Range1d):
+        self.scope = scope
         unit = f" [{scope.unit}]" if scope.unit else ""
         fig = figure(
             title=scope.title,
             height=240,
             sizing_mode="stretch_width",
-            x_range=self.x,
+            x_range=x,
             x_axis_label="time [s]",
             y_axis_label=f"{scope.title}{unit}",
             tools="xwheel_zoom,xpan,box_zoom,reset,save",
@@ -172,13 +166,35 @@ class ScopePlot:
         )
         for j, label in enumerate(scope.labels):
             colour = Category10_10[j % 10]
-            fig.varea(x="t", y1=f"lo{j}", y2=f"hi{j}", source=self.source, fill_color=colour, fill_alpha=0.25)
-            fig.line(x="t", y=f"m{j}", source=self.source, line_color=colour, legend_label=label)
+            lo, hi, m = (f"{scope.key}:{key}{j}" for key in ("lo", "hi", "m"))
+            fig.varea(x="t", y1=lo, y2=hi, source=source, fill_color=colour, fill_alpha=0.25)
+            fig.line(x="t", y=m, source=source, line_color=colour, legend_label=label)
         fig.legend.click_policy = "hide"
         fig.legend.label_text_font_size = "8pt"
         fig.legend.spacing = 0
         fig.add_layout(fig.legend[0], "right")
         self.figure = fig
+
+
+class ScopeStream:
+    """Every scope's envelope points in one ColumnDataSource (``"scopes"``: ``t``, ``n`` and each
+    scope's columns) on one time axis, streamed from the link: one stream message and one range
+    change a refresh, whatever the number of scopes. A Bokeh server message costs time in
+    proportion to the page's models (about 1200 on the emulation's page: 4.4 ms a message,
+    measured); a source and a range per scope made 27 messages a refresh, 130 ms, under 4
+    refreshes a second."""
+
+    def __init__(self, page: ConsolePage, scopes: list[Scope], h: float):
+        self.page, self.h = page, h
+        self.scopes = scopes
+        self.index = np.concatenate([s.index for s in scopes]) if scopes else np.zeros(0, np.intp)
+        self.cols = self.index - 1  # into the live envelope's columns
+        data: dict[str, Any] = {"t": np.zeros(0), "n": np.zeros(0, np.int64)}
+        for name in self._names():
+            data[name] = np.zeros(0)
+        self.source = ColumnDataSource(data, name="scopes")
+        self.x = Range1d(start=0, end=page.window_s, name="scopes-time")
+        self.plots = [ScopePlot(s, self.source, self.x) for s in scopes]
         self.cursor = 0  # live envelope points streamed so far
         self.latest_t = 0.0
         self.zoomed = False
@@ -186,13 +202,25 @@ class ScopePlot:
         self.x.on_change("end", self._moved)
         self._setting = False
 
+    def _names(self) -> list[str]:
+        """The source's value columns, in the order of ``cols``: per scope, lo, hi, mean of each element."""
+        return [
+            f"{s.key}:{key}{j}"
+            for s in self.scopes
+            for j in range(len(s.columns))
+            for key in ("lo", "hi", "m")
+        ]
+
     def points(self) -> int:
         return max(2, int(self.page.window_s / (LIVE_BUCKET * self.h)))
 
-    def _data(self, env: Envelope, bucket: int) -> dict[str, Any]:
+    def _data(self, env: Envelope, bucket: int, cols: Any) -> dict[str, Any]:
+        """The source's columns from ``env``'s columns ``cols`` (one per scope element, in order)."""
         d: dict[str, Any] = {"t": (env.steps + (bucket - 1) / 2) * self.h, "n": env.count}
-        for j, c in enumerate(self.cols):
-            d[f"lo{j}"], d[f"hi{j}"], d[f"m{j}"] = env.lo[:, c], env.hi[:, c], env.mean[:, c]
+        names = iter(self._names())
+        for c in cols:
+            for values in (env.lo, env.hi, env.mean):
+                d[next(names)] = np.ascontiguousarray(values[:, c])
         return d
 
     def stream(self, link: RuntimeLink) -> None:
@@ -201,9 +229,9 @@ class ScopePlot:
         if self.cursor == 0 or count - self.cursor > self.points():  # first, or after a pause
             with link.lock:
                 count, env = link.live.since(max(0, count - self.points()))
-            self.source.data = self._data(env, LIVE_BUCKET)
+            self.source.data = self._data(env, LIVE_BUCKET, self.cols)
         elif len(env):
-            self.source.stream(self._data(env, LIVE_BUCKET), rollover=self.points())
+            self.source.stream(self._data(env, LIVE_BUCKET, self.cols), rollover=self.points())
         self.cursor = count
         if len(env):
             self.latest_t = float((env.steps[-1] + LIVE_BUCKET) * self.h)
@@ -224,8 +252,8 @@ class ScopePlot:
     def detail(self, link: RuntimeLink) -> None:
         self.zoomed = False
         start, end = cast(float, self.x.start), cast(float, self.x.end)  # a numeric axis
-        env, bucket = link.detail(float(start), float(end), DETAIL_POINTS, self.scope.index)
-        self.source.data = self._data(env, bucket) if len(env) else self._data(env, 1)
+        env, bucket = link.detail(float(start), float(end), DETAIL_POINTS, self.index)
+        self.source.data = self._data(env, bucket if len(env) else 1, range(len(self.index)))
         self.cursor = -1  # resuming reloads the live window
 
     def resume(self) -> None:
@@ -245,7 +273,7 @@ class ConsolePage:
         self.pending: list[tuple[Future, Any]] = []
         self._status_text = ""
         self.panels: list[Panel] = []
-        self.scopes: list[ScopePlot] = []
+        self.scopes: ScopeStream | None = None
         self.switch_widgets: dict[str, RadioButtonGroup] = {}
         self.switch_results: dict[str, Div] = {}
         self.mode_buttons: dict[str, Button] = {}
@@ -270,7 +298,7 @@ class ConsolePage:
         self.status = Div(text="", sizing_mode="stretch_width", name="status")
         self.banner = Div(text="", sizing_mode="stretch_width", name="fault-banner", visible=False)
         self.doc.clear()
-        self.panels, self.scopes = [], []
+        self.panels, self.scopes = [], None
         self.showing_run = connected
         if not connected:
             self.switch_widgets, self.mode_buttons = {}, {}
@@ -384,7 +412,7 @@ class ConsolePage:
         return panel.layout
 
     def _scopes(self, scopes: list[Scope], h: float):
-        self.scopes = [ScopePlot(self, s, h) for s in scopes]
+        self.scopes = ScopeStream(self, scopes, h)
         self.pause = Toggle(label="Pause", width=120, name="pause")
         self.pause.on_change("active", lambda attr, old, new: self._pause(new))
         options: list[Any] = list(WINDOWS)
@@ -395,7 +423,7 @@ class ConsolePage:
             "Pause, then zoom (wheel, box) to see every step of the last 30 s.</span>"
         )
         return column(
-            row(self.pause, window, hint), *[s.figure for s in self.scopes], sizing_mode="stretch_width"
+            row(self.pause, window, hint), *[p.figure for p in self.scopes.plots], sizing_mode="stretch_width"
         )
 
     def _diagram(self):
@@ -461,14 +489,13 @@ class ConsolePage:
     def _pause(self, paused: bool) -> None:
         self.paused = paused
         self.pause.label = "Resume" if paused else "Pause"
-        if not paused:
-            for s in self.scopes:
-                s.resume()
+        if not paused and self.scopes:
+            self.scopes.resume()
 
     def _window(self, label: str) -> None:
         self.window_s = WINDOWS[label]
-        for s in self.scopes:
-            s.resume()
+        if self.scopes:
+            self.scopes.resume()
 
     # --- the refresh --------------------------------------------------------------------------------------
     _updating = False
@@ -479,11 +506,10 @@ class ConsolePage:
             return
         self._finish_requests()
         self._refresh_status()
-        for s in self.scopes:
-            if not self.paused:
-                s.stream(self.link)
-            elif s.zoomed:
-                s.detail(self.link)
+        if self.scopes and not self.paused:
+            self.scopes.stream(self.link)
+        elif self.scopes and self.scopes.zoomed:
+            self.scopes.detail(self.link)
         self.ticks += 1
         if self.ticks % SLOW_EVERY == 0:
             self._refresh_slow()
