@@ -7,11 +7,14 @@
    measured on these runs and on runs of almost no work. Goal: < 0.3 s.
 2. Scale: 1000 short runs of the same diagram on 2 workers: the store holds 1000 rows, and the
    memory of the client and of the workers (RSS, sampled every 100 results) stays flat.
-3. Emulation runs: one run of each scenario (``--experiment``, 60 s by default; the robustness
-   table's are 300 s) inside a campaign on the 2 workers: the Master and robot FMUs on the runtime
-   in fast mode, with the robustness table's figures. Its processor time is the run thread's (the
-   calibration, the runtime, the ideal spacecraft and the metrics). Goal: <= 3 s of one core per
-   60 s simulated. The setup (compiling, FMUs from the build cache) is shown apart.
+3. Emulation runs: three runs of each scenario (``--experiment``, 60 s by default; the robustness
+   table's are 300 s; push scales 0.98, 1, 1.02) inside a campaign on the 2 workers: the Master and
+   robot FMUs on the runtime in fast mode, with the robustness table's figures. Its processor time
+   is the run thread's (the calibration, the runtime, the ideal spacecraft and the metrics). A
+   worker's first run also pays what a process pays once (importing scipy.signal, loading the
+   FMUs' libraries): shown apart from the later runs, which are what a campaign's runs cost.
+   Goal: <= 3 s of one core per 60 s simulated. The setup (compiling, FMUs from the build cache)
+   is shown apart.
 
 Prints a table; the cluster's start-up time is shown apart (it is paid once per campaign).
 """
@@ -45,7 +48,8 @@ def emulation_campaign(folder: Path, duration: str) -> Path:
     base = REPO / "diagrams" / "campaigns" / "robustness.yaml"
     path.write_text(
         f"campaign: emulation\nbase: {base}\nrun: {{duration: {duration}}}\n"
-        "space: {points: [{master.satellite_mass: 150, push_scale: 1, direction: [[1, 0, 0], [0, 1, 0], [0, 0, 1]]}]}\n"
+        "space:\n  grid:\n    master.satellite_mass: [150]\n    push_scale: [0.98, 1, 1.02]\n"
+        "    direction: {cases: {xyz: [[1, 0, 0], [0, 1, 0], [0, 0, 1]]}}\n"
     )
     return path
 
@@ -169,15 +173,29 @@ def main() -> int:
     print(
         f"\nemulation runs of {simulated:g} s in a campaign ({e_sum.counts}; {e_wall:.1f} s with the setups):"
     )
-    print(f"{'scenario':<12}{'wall [s]':>10}{'cpu [s]':>10}{'cpu per 60 s [s]':>18}")
-    per_60 = []
+    print(
+        f"{'scenario':<12}{'worker':<24}{'its run':>8}{'wall [s]':>10}{'cpu [s]':>10}{'cpu per 60 s [s]':>18}"
+    )
+    first: list[float] = []
+    later: list[float] = []
     with Store(tmp / "emulation", create=False) as store:
-        for r in store.rows():
-            per_60.append((r.cpu_s or math.inf) * 60 / simulated)
-            print(
-                f"{r.scenario:<12}{r.wall_s or math.nan:>10.2f}{r.cpu_s or math.nan:>10.2f}{per_60[-1]:>18.2f}"
-            )
-    print(f"goal: <= 3 s of one core per 60 s simulated; {'met' if max(per_60) <= 3 else 'NOT met'}")
+        rows = sorted(store.rows(), key=lambda r: r.finished)
+    seen: dict[str, int] = {}
+    for r in rows:
+        order = seen[r.worker or ""] = seen.get(r.worker or "", 0) + 1
+        per_60 = (r.cpu_s or math.inf) * 60 / simulated
+        (first if order == 1 else later).append(per_60)
+        print(
+            f"{r.scenario:<12}{r.worker or '-':<24}{order:>8}{r.wall_s or math.nan:>10.2f}"
+            f"{r.cpu_s or math.nan:>10.2f}{per_60:>18.2f}"
+        )
+    print(
+        f"cpu per 60 s simulated: a worker's first run {max(first, default=math.nan):.2f} s (worst), "
+        f"its later runs {max(later, default=math.nan):.2f} s (worst), {sum(later) / max(len(later), 1):.2f} s (mean)"
+    )
+    print(
+        f"goal: <= 3 s of one core per 60 s simulated (later runs); {'met' if later and max(later) <= 3 else 'NOT met'}"
+    )
     ok = s_wall / c_wall >= 1.8 and overhead < 0.3 and m_rows == args.many
     print("\ngoals met" if ok else "\ngoals NOT met")
     return 0 if ok else 1
