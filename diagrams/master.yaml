@@ -265,8 +265,8 @@ blocks:
   # m^ while |wd'| > 0.05 rad/s^2, c^ while |wd| > 0.01 rad/s. Below a desired rate of 0.002 rad/s
   # (rest_rate, a tenth of a degree a second; and while the workspace guard holds) a joint is at
   # rest: no Coulomb compensation on its noisy rate, m^, c^, Fc^ frozen (measured: the worst valve's
-  # reversals over the impulsive run's first minute 5.1 -> 1.5 1/s, over 300 s 1.05 -> 0.56; a
-  # 1000 kg satellite under three times the push, 120 s: 68 -> 4.7). The rate observers (kinematic
+  # reversals over the impulsive run's first minute 5.1 -> 1.45 1/s, over 300 s 1.05 -> 0.85; a
+  # 1000 kg satellite under three times the push, 120 s: 68 -> 4.0). The rate observers (kinematic
   # Kalman filters, observer_model 0) use an acceleration random-walk density sigma_d of 60
   # rad/s^2/sqrt(s), 8 on the Azimuth: a slower estimate keeps the rate noise out of the valve of
   # the heaviest joint, which creeps at rest (300 s, measured: Azimuth valve reversals 32 -> 0.5

@@ -127,7 +127,7 @@ class AdaptiveVelocityLoop(Block):
     measured in a 300 s run held from 4 s, the Yaw's Fc^ fell to -12 N m, a negative friction
     compensation on the rate noise, and its valve reversed 37 times a second; a 1000 kg
     satellite, whose pushes leave the joints creeping at 1e-4 rad/s, had the Yaw's Fc^ at -15 N m
-    and its valve reversing 68 times a second (4.7 with rest_rate 0.002 rad/s).
+    and its valve reversing 68 times a second (4.0 with rest_rate 0.002 rad/s).
     """
 
     inputs = {
