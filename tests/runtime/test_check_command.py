@@ -73,3 +73,17 @@ def test_build_checks_the_diagram_fmus_in_a_temporary_folder(system, tmp_path):
         p.stdout + p.stderr
     )
     assert files(tmp_path) == before
+
+
+def test_a_parameter_file_is_checked_as_one(tmp_path):
+    good = tmp_path / "good.json"
+    good.write_text('{"parameters": {"master.prototype_mass": 9.0, "master.prototype_com": [0, 0, 0.25]}}')
+    p = check(good)
+    assert p.returncode == 0 and f"{good}: ok" in p.stdout, p.stdout + p.stderr
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"parameters": {"K1": 3, "master.x": "a"}}')
+    p = check(bad)
+    assert p.returncode == 1
+    assert f"{bad}:1:17: error: 'K1' is not instance.variable" in p.stdout
+    assert f"{bad}:1:38: error: master.x: give a finite number" in p.stdout
+    assert "diagram" not in p.stdout  # not read as a diagram

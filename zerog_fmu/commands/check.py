@@ -1,5 +1,5 @@
-"""Check diagrams, system files, console layouts, lab bundles and campaign files; print every
-problem as file:line:col: error: message.
+"""Check diagrams, system files, console layouts, lab bundles, campaign and parameter files; print
+every problem as file:line:col: error: message.
 
 Exit status 0 when no file has an error (warnings do not fail), 1 otherwise. A check writes no
 file: a system file's ``diagram:`` instances are checked as diagrams but not built, so what
@@ -20,6 +20,7 @@ from zerog_fmu.commands.fmu_builder import diagram_builder
 from zerog_fmu.commands.simulate import add_block_arguments, user_blocks
 from zerog_fmu.core import yamlsrc
 from zerog_fmu.core.diagnostics import Diagnostics, DiagramError, Location, closest
+from zerog_fmu.core.parameter_file import is_parameter_file, read_parameter_file
 from zerog_fmu.runtime.bundle import BundleError, is_bundle, load_bundle, verify
 from zerog_fmu.runtime.console_layout import load_layout
 from zerog_fmu.runtime.ssp import is_ssp
@@ -28,7 +29,10 @@ from zerog_fmu.runtime.system import check_system_file, is_system_file, parse_sy
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "paths", nargs="+", metavar="PATH", help="diagram, system or console YAML files, or lab bundles"
+        "paths",
+        nargs="+",
+        metavar="PATH",
+        help="diagram, system, console or campaign YAML files, parameter files, or lab bundles",
     )
     add_block_arguments(parser)
     parser.add_argument(
@@ -120,7 +124,8 @@ def check_bundle(path: str | Path) -> tuple[Diagnostics, str]:
 
 def check_file(path: str | Path, user_blocks: Any = None, build: bool = False) -> Diagnostics:
     """All problems of one diagram, system file (top-level 'system:'), console layout
-    (top-level 'console:') or campaign file (top-level 'campaign:'); ``build``: build a system's
+    (top-level 'console:'), campaign file (top-level 'campaign:') or parameter file (only
+    'parameters:' of instance.variable names); ``build``: build a system's
     diagram instances in a temporary folder; ``user_blocks`` (a ``UserBlocks``): which user blocks
     a diagram may import. An SSP package (``.ssp``) is checked as a system."""
     if is_ssp(path):
@@ -135,6 +140,8 @@ def check_file(path: str | Path, user_blocks: Any = None, build: bool = False) -
         return check_system(path, build, user_blocks)
     if isinstance(data, dict) and "console" in data:
         return check_console_file(path, user_blocks)
+    if is_parameter_file(data):
+        return check_parameter_file(path)
     if isinstance(data, dict) and "campaign" in data:
         from zerog_fmu.campaign.check import check_campaign_file
 
@@ -143,6 +150,17 @@ def check_file(path: str | Path, user_blocks: Any = None, build: bool = False) -
     from zerog_fmu.compiler.assemble import check_diagram  # the compiler extras: only for diagrams
 
     diag, _ = check_diagram(path, user_blocks=user_blocks)
+    return diag
+
+
+def check_parameter_file(path: str | Path) -> Diagnostics:
+    """A parameter file (``zerog identify``, ``zerog tune``, diagrams/experiments/flexible.json): its
+    names and values; whether the model has those names is checked when a run loads it."""
+    diag = Diagnostics()
+    try:
+        read_parameter_file(path)
+    except DiagramError as e:
+        diag.items.extend(e.diagnostics)
     return diag
 
 

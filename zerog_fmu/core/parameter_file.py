@@ -27,6 +27,13 @@ def parameter_file(parameters: dict[str, Any], **about: Any) -> dict[str, Any]:
     return {"parameters": dict(parameters), **about}
 
 
+def is_parameter_file(data: Any) -> bool:
+    """Whether a loaded file's content is a parameter file: the key "parameters" and none of a
+    diagram's ("diagram", "blocks", "connections"), a system's, a console layout's or a campaign's."""
+    others = {"diagram", "blocks", "connections", "system", "console", "campaign"}
+    return isinstance(data, dict) and "parameters" in data and not others & set(data)
+
+
 def read_parameter_file(path: str | Path) -> dict[str, Any]:
     """``parameters`` of a parameter file, checked: names ``a.b``, finite numbers or lists of them."""
     data = yamlsrc.load(path)
