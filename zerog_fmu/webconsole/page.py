@@ -145,12 +145,17 @@ class Panel:
             self.shown[name] = text
 
 
+def scope_columns(scope: Scope) -> list[tuple[str, str, str]]:
+    """Per element of ``scope``, its (min, max, mean) column names in the page's source."""
+    k = scope.key
+    return [(f"{k}:lo{j}", f"{k}:hi{j}", f"{k}:m{j}") for j in range(len(scope.columns))]
+
+
 class ScopePlot:
     """One scope's figure: a band (min to max) and a mean line per element, drawn from its columns
-    (``"KEY:loJ"``, ``"KEY:hiJ"``, ``"KEY:mJ"``) of the page's one source, on the page's one time axis."""
+    (``scope_columns``) of the page's one source, on the page's one time axis."""
 
     def __init__(self, scope: Scope, source: ColumnDataSource, x: Range1d):
-        self.scope = scope
         unit = f" [{scope.unit}]" if scope.unit else ""
         fig = figure(
             title=scope.title,
@@ -164,9 +169,8 @@ class ScopePlot:
             name=f"figure-{scope.key}",
             output_backend="canvas",
         )
-        for j, label in enumerate(scope.labels):
+        for j, (label, (lo, hi, m)) in enumerate(zip(scope.labels, scope_columns(scope))):
             colour = Category10_10[j % 10]
-            lo, hi, m = (f"{scope.key}:{key}{j}" for key in ("lo", "hi", "m"))
             fig.varea(x="t", y1=lo, y2=hi, source=source, fill_color=colour, fill_alpha=0.25)
             fig.line(x="t", y=m, source=source, line_color=colour, legend_label=label)
         fig.legend.click_policy = "hide"
@@ -186,12 +190,12 @@ class ScopeStream:
 
     def __init__(self, page: ConsolePage, scopes: list[Scope], h: float):
         self.page, self.h = page, h
-        self.scopes = scopes
         self.index = np.concatenate([s.index for s in scopes]) if scopes else np.zeros(0, np.intp)
         self.cols = self.index - 1  # into the live envelope's columns
+        self.columns = [names for s in scopes for names in scope_columns(s)]  # in the order of ``cols``
         data: dict[str, Any] = {"t": np.zeros(0), "n": np.zeros(0, np.int64)}
-        for name in self._names():
-            data[name] = np.zeros(0)
+        for names in self.columns:
+            data.update((name, np.zeros(0)) for name in names)
         self.source = ColumnDataSource(data, name="scopes")
         self.x = Range1d(start=0, end=page.window_s, name="scopes-time")
         self.plots = [ScopePlot(s, self.source, self.x) for s in scopes]
@@ -202,25 +206,15 @@ class ScopeStream:
         self.x.on_change("end", self._moved)
         self._setting = False
 
-    def _names(self) -> list[str]:
-        """The source's value columns, in the order of ``cols``: per scope, lo, hi, mean of each element."""
-        return [
-            f"{s.key}:{key}{j}"
-            for s in self.scopes
-            for j in range(len(s.columns))
-            for key in ("lo", "hi", "m")
-        ]
-
     def points(self) -> int:
         return max(2, int(self.page.window_s / (LIVE_BUCKET * self.h)))
 
     def _data(self, env: Envelope, bucket: int, cols: Any) -> dict[str, Any]:
         """The source's columns from ``env``'s columns ``cols`` (one per scope element, in order)."""
         d: dict[str, Any] = {"t": (env.steps + (bucket - 1) / 2) * self.h, "n": env.count}
-        names = iter(self._names())
-        for c in cols:
-            for values in (env.lo, env.hi, env.mean):
-                d[next(names)] = np.ascontiguousarray(values[:, c])
+        for c, names in zip(cols, self.columns):
+            for name, values in zip(names, (env.lo, env.hi, env.mean)):
+                d[name] = np.ascontiguousarray(values[:, c])
         return d
 
     def stream(self, link: RuntimeLink) -> None:
