@@ -280,35 +280,93 @@ def _split(v: ca.SX, widths: dict[str, int]) -> dict[str, ca.SX]:
     return out
 
 
+# A derivative of at least this many operations is generated once and called at each stage (below).
+STAGE_CALL_MIN_OPERATIONS = 400
+
+
 def integrate(block: Block, ctx: Context, x: Signals, u: Signals, p: Signals) -> dict[str, Any]:
     """One step h of x' = f(t, x, u) with inputs held, by ``ctx.method`` ('euler' or 'rk4') over
-    ``ctx.substeps`` equal sub-steps."""
+    ``ctx.substeps`` equal sub-steps.
+
+    Where f is evaluated more than once a step and is large (``STAGE_CALL_MIN_OPERATIONS``), it is
+    one CasADi function that the stages after the first call (``_stage_function``) instead of a copy
+    of its operations per stage: the robot's twelve RK4 stages were 300 KB of straight-line C, more
+    than a core's L2 cache beside the Python loop that calls it. The first stage stays inline, where
+    it shares its operations with the block's outputs (the same mechanics at the same state). Each
+    stage computes the same operations on the same operands either way: the results are the same,
+    bit for bit."""
     widths = block.state_width
     n = max(1, int(ctx.substeps))
     dt = ctx.h / n
 
-    def f(t: Any, xv: ca.SX) -> ca.SX:
-        c = Context(ctx.h, ctx.k, t, ctx.method, ctx.substeps)
-        d = block.derivative(c, Signals(_split(xv, widths), "state"), u, p)
+    def f(t: Any, xv: ca.SX, c_k: Any = ctx.k, uu: Signals = u, pp: Signals = p) -> ca.SX:
+        c = Context(ctx.h, c_k, t, ctx.method, ctx.substeps)
+        d = block.derivative(c, Signals(_split(xv, widths), "state"), uu, pp)
         missing = set(widths) - set(d)
         if missing:
             raise BlockError(f"{type(block).__name__}.derivative() returned no {sorted(missing)[0]!r}")
         return _stack(d, widths, "derivative of state")
 
     xv = _stack(dict(x), widths, "state")
+    called = (_stage_function(block, f, xv, ctx, u, p) if n > 1 or ctx.method == "rk4" else None) or f
     for i in range(n):
         t = ctx.t + i * dt
+        first = f if i == 0 else called  # inline: it shares its operations with the outputs'
         if ctx.method == "euler":
-            xv = xv + dt * f(t, xv)
+            xv = xv + dt * first(t, xv)
         elif ctx.method == "rk4":
-            k1 = f(t, xv)
-            k2 = f(t + dt / 2, xv + dt / 2 * k1)
-            k3 = f(t + dt / 2, xv + dt / 2 * k2)
-            k4 = f(t + dt, xv + dt * k3)
+            k1 = first(t, xv)
+            k2 = called(t + dt / 2, xv + dt / 2 * k1)
+            k3 = called(t + dt / 2, xv + dt / 2 * k2)
+            k4 = called(t + dt, xv + dt * k3)
             xv = xv + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         else:
             raise BlockError(f"unknown integration method {ctx.method!r}; use 'euler' or 'rk4'")
     return _split(xv, widths)
+
+
+def _free_elements(value: Any, symbols: list, actual: list) -> Any:
+    """``value`` with each element that is not a constant replaced by a new symbol (appended to
+    ``symbols``, the element itself to ``actual``); constants stay, so that they fold as before."""
+    if not isinstance(value, ca.SX) or value.is_constant():
+        return value
+    elements = []
+    for i in range(value.nnz()):
+        e = value.nz[i]
+        if e.is_constant():
+            elements.append(e)
+        else:
+            s = ca.SX.sym(f"e{len(symbols)}")
+            symbols.append(s)
+            actual.append(e)
+            elements.append(s)
+    return ca.SX(value.sparsity(), ca.vertcat(*elements)) if elements else value
+
+
+def _stage_function(block: Block, f, xv: ca.SX, ctx: Context, u: Signals, p: Signals):
+    """f(t, xv) as a call of one CasADi function of (t, x, the inputs' and parameters' symbolic
+    elements), which CasADi keeps as a call in the expression graph and in the generated C
+    (``never_inline``); None where f is small or not a function of those alone."""
+    symbols: list = []
+    actual: list = []
+    k_free = _free_elements(ctx.k, symbols, actual)
+    u_free = Signals({n: _free_elements(v, symbols, actual) for n, v in u.items()}, "input")
+    p_free = Signals({n: _free_elements(v, symbols, actual) for n, v in p.items()}, "parameter")
+    t_sym, x_sym = ca.SX.sym("t"), ca.SX.sym("x", xv.numel())
+    env = ca.vertcat(*symbols) if symbols else ca.SX(0, 1)
+    try:
+        stage = ca.Function(
+            f"{type(block).__name__}_stage",
+            [t_sym, x_sym, env],
+            [f(t_sym, x_sym, k_free, u_free, p_free)],
+            {"cse": True},
+        )
+    except Exception:  # e.g. free symbols that are not the step's, inputs' or parameters': the
+        return None  # stages written out (which raise again whatever is the block's own error)
+    if stage.n_instructions() < STAGE_CALL_MIN_OPERATIONS:
+        return None
+    env_actual = ca.vertcat(*actual) if actual else ca.SX(0, 1)
+    return lambda t, xs: stage.call([t, xs, env_actual], False, True)[0]
 
 
 def check_value(name: str, spec: Param, value: Any) -> str | None:

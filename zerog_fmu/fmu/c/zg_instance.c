@@ -5,14 +5,15 @@
  *     x_{k+1} = update(x_k, u_k, p, k)   one model step; a communication step is n of them
  *     x_0 = initial(p)                   at the end of initialization
  *
- * The model's C has initial, output and output_update: output and update in one function, whose
- * common subexpressions are computed once (a plant's output and the first stage of its integrator are
- * the same mechanics). While the importer reads the outputs and then steps with the values it
- * read (set, get, doStep: the runtime's order), get computes both and doStep takes the next state
- * computed there. A next state thrown away unused (an input or parameter changed between get and
- * doStep: fmpy's order, set, doStep, get) stops that: get then computes the outputs alone, until
- * a doStep finds the outputs read for its very values again. Either way every result is the one
- * of output and update, bit for bit.
+ * The model's C has initial, output, update and output_update: output and update in one function,
+ * whose common subexpressions are computed once (a plant's output and the first stage of its
+ * integrator are the same mechanics). While the importer reads the outputs and then steps with the
+ * values it read (set, get, doStep), get computes both and doStep takes the next state computed
+ * there. A next state thrown away unused (an input or parameter changed between get and doStep:
+ * the runtime's order, get, set, doStep, and fmpy's, set, doStep, get) stops that: get then
+ * computes the outputs alone and doStep the next state alone, until a doStep finds the outputs
+ * read for its very values again. Either way every result is the one of output and update, bit
+ * for bit.
  *
  * A refused value (not finite, out of bounds) returns ZG_DISCARD and changes nothing; any other
  * refused call (wrong mode, unknown value reference, NULL pointer, wrong size, fixed parameter
@@ -43,7 +44,6 @@
 const char *const zg_category_names[ZG_NCATEGORIES] = {"logEvents", "logStatusWarning", "logStatusDiscard",
                                                        "logStatusError", "logAll"};
 
-enum { ZG_F_INITIAL, ZG_F_OUTPUT, ZG_F_OUTPUT_UPDATE };
 
 struct zg_snapshot {
     unsigned int magic;
@@ -192,7 +192,7 @@ static void zg_release_buffers(zg_instance *inst) {
 
 zg_instance *zg_new(const zg_model *model, int fmi_version, const char *name, int logging_on, zg_sink sink,
                     void *importer_env, void (*importer_logger)(void), zg_calloc alloc, zg_dealloc dealloc) {
-    const zg_function *fns[3];
+    const zg_function *fns = model->functions;
     zg_int sz_arg = 0, sz_res = 0, sz_iw = 0, sz_w = 0;
     zg_instance *inst;
     int i;
@@ -212,12 +212,9 @@ zg_instance *zg_new(const zg_model *model, int fmi_version, const char *name, in
     inst->importer_logger = importer_logger;
     inst->alloc = alloc;
     inst->dealloc = dealloc;
-    fns[ZG_F_INITIAL] = &model->initial;
-    fns[ZG_F_OUTPUT] = &model->output;
-    fns[ZG_F_OUTPUT_UPDATE] = &model->output_update;
-    for (i = 0; i < 3; ++i) {
+    for (i = 0; i < ZG_NFUNCTIONS; ++i) {
         zg_int a = 0, r = 0, iw = 0, w = 0;
-        fns[i]->work(&a, &r, &iw, &w);
+        fns[i].work(&a, &r, &iw, &w);
         if (a > sz_arg) sz_arg = a;
         if (r > sz_res) sz_res = r;
         if (iw > sz_iw) sz_iw = iw;
@@ -253,24 +250,21 @@ zg_instance *zg_new(const zg_model *model, int fmi_version, const char *name, in
         for (v = 0; v < model->nvars; ++v)
             for (e = 0; e < model->vars[v].size; ++e) inst->vr_index[model->vars[v].vr + (unsigned int)e] = v;
     }
-    for (i = 0; i < 3; ++i) {
-        fns[i]->incref();
-        inst->mem[i] = fns[i]->checkout();
+    for (i = 0; i < ZG_NFUNCTIONS; ++i) {
+        fns[i].incref();
+        inst->mem[i] = fns[i].checkout();
     }
     zg_load_defaults(inst);
     return inst;
 }
 
 void zg_free(zg_instance *inst) {
-    const zg_function *fns[3];
+    const zg_function *fns = inst->model->functions;
     zg_dealloc dealloc = inst->dealloc;
     int i;
-    fns[0] = &inst->model->initial;
-    fns[1] = &inst->model->output;
-    fns[2] = &inst->model->output_update;
-    for (i = 0; i < 3; ++i) {
-        fns[i]->release(inst->mem[i]);
-        fns[i]->decref();
+    for (i = 0; i < ZG_NFUNCTIONS; ++i) {
+        fns[i].release(inst->mem[i]);
+        fns[i].decref();
     }
     zg_release_buffers(inst);
     inst->magic = 0;
@@ -321,11 +315,10 @@ zg_status zg_set_logging(zg_instance *inst, const char *fn, int on, size_t n, co
 
 /* ---- evaluation --------------------------------------------------------------------------- */
 
-/* One generated function: initial -> x0 into result; output -> y into result; output_update -> y
- * into result and x_next into next. */
+/* One generated function: initial -> x0 into result; output -> y into result; update -> x_next
+ * into result; output_update -> y into result and x_next into next. */
 static int zg_eval(zg_instance *inst, int which, double *result, double *next) {
-    const zg_model *m = inst->model;
-    const zg_function *f = which == ZG_F_INITIAL ? &m->initial : which == ZG_F_OUTPUT ? &m->output : &m->output_update;
+    const zg_function *f = &inst->model->functions[which];
     double k = (double)inst->k; /* exact: |k| <= ZG_MAX_STEP_INDEX < 2^53 */
     if (which == ZG_F_INITIAL) {
         inst->arg[0] = inst->p;
@@ -720,7 +713,7 @@ zg_status zg_do_step(zg_instance *inst, const char *fn, double t, double h_comm,
     if (inst->y_valid && !inst->xn_valid) inst->predict = 1; /* the outputs were read for these very values */
     for (i = 0; i < count; ++i) {
         double *swap;
-        if (!inst->xn_valid && zg_eval(inst, ZG_F_OUTPUT_UPDATE, inst->y, inst->x_next))
+        if (!inst->xn_valid && zg_eval(inst, ZG_F_UPDATE, inst->x_next, NULL))
             return zg_error(inst, "%s: the model's update function failed at step %.0f", fn, (double)inst->k);
         bad = zg_first_nonfinite(inst->x_next, m->nx);
         if (bad >= 0) return zg_nonfinite_state(inst, fn, inst->x_next, bad, "the state");

@@ -91,7 +91,7 @@ struct zg_instance {
     double **res;
     zg_int *iw;
     double *w;
-    int mem[3];
+    int mem[ZG_NFUNCTIONS];
 };
 
 /* Instantiation. Returns NULL (after logging why, where a sink exists) on failure. */

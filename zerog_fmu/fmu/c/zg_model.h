@@ -1,10 +1,11 @@
 /* zg_model.h - what the generic FMI layer knows of a model (zerog-fmu).
  *
  * The generated file <id>_model.c fills one zg_model: the interface variables, the output
- * dependencies and the three CasADi functions of the fixed-step semantics (t = k h)
+ * dependencies and the four CasADi functions of the fixed-step semantics (t = k h)
  *
  *     initial(p)         -> x0
  *     output(x, u, p, k) -> y             y_k     = output(x_k, u_k, p, k)
+ *     update(x, u, p, k) -> x_next        x_{k+1} = update(x_k, u_k, p, k)
  *     output_update(x, u, p, k) -> y, x_next   the two in one function (their common parts once)
  *
  * Nothing here depends on the FMI version: zg_fmi2.c and zg_fmi3.c both read this table.
@@ -49,6 +50,9 @@ typedef struct {
     const unsigned int *input_vrs;
 } zg_dependency;
 
+/* The generated functions, in the order of zg_model's functions. */
+enum { ZG_F_INITIAL, ZG_F_OUTPUT, ZG_F_UPDATE, ZG_F_OUTPUT_UPDATE, ZG_NFUNCTIONS };
+
 /* Entry points of one generated CasADi function. */
 typedef struct {
     int (*eval)(const double **arg, double **res, zg_int *iw, double *w, int mem);
@@ -69,7 +73,7 @@ typedef struct {
     const char *const *state_names;
     int ndeps;
     const zg_dependency *deps;
-    zg_function initial, output, output_update;
+    zg_function functions[ZG_NFUNCTIONS]; /* indexed by ZG_F_* */
 } zg_model;
 
 /* Defined by the generated <id>_model.c. */
