@@ -204,6 +204,16 @@ class Library:
         self._bound[name] = f
         return f
 
+    def unchecked(self, name: str):
+        """The FMI function ``name`` without ctypes' conversion of its arguments (about half the cost
+        of a call), for the loop's bound calls (``fmuslave.FmuSlave.bind_typed``): the caller passes
+        every argument as the ctypes type of its prototype. None when the binary lacks it."""
+        if self.fn(name) is None:
+            return None
+        f = self.dll._FuncPtr((name, self.dll))
+        f.restype = PROTOTYPES[self.major][name][0]
+        return f
+
     def unload(self) -> None:
         if self.dll is None:
             return

@@ -2,7 +2,8 @@
 bound to preallocated buffers for the loop, and its life kept to the standard's state machine.
 
 * The loop's calls (``bind_get``, ``bind_set``, ``bind_typed``, ``bind_step``) are partials of the
-  raw FMI functions on value-reference and value arrays allocated once: a step makes no name
+  raw FMI functions on value-reference and value arrays allocated once, each argument already of
+  its C type so that ctypes converts nothing (``fmiapi.Library.unchecked``): a step makes no name
   lookups and no allocations. The slow path (start values, parameter changes, the console's
   ``get``) is ``get_value`` / ``set_value`` for every type.
 * Every call returns the FMU's status. ``mark(status)`` records what it means for the instance:
@@ -273,14 +274,27 @@ class FmuSlave:
         assert t is not None
         return t
 
+    def _bound(self, function: str) -> partial:
+        """``function`` without argument conversion (``fmiapi.Library.unchecked``), its first
+        argument the instance: the caller passes the others as ctypes objects of the prototype's
+        types (arrays for pointers, c_size_t). The get and set calls only: a doStep's time would
+        be a new c_double each step, no cheaper than ctypes' own conversion."""
+        f = self.lib.unchecked(function)
+        if f is None:
+            raise RuntimeError(f"{self.info.path.name}: its binary does not export {function}")
+        instance = ctypes.c_void_p(self.component)
+        self._keep.append(instance)
+        return partial(f, instance)
+
     def bind_typed(self, direction: str, t: FmiType, vrs: list[int], values) -> partial:
         """``fmiX<direction><t.api>`` on ``vrs`` and the ctypes array ``values`` of ``t.ctype``."""
         vr = (ctypes.c_uint * len(vrs))(*vrs)
-        self._keep += [vr, values]
-        f = self._need(f"{self._prefix()}{direction}{t.api}")
+        n_vr, n_values = ctypes.c_size_t(len(vrs)), ctypes.c_size_t(len(values))
+        self._keep += [vr, values, n_vr, n_values]
+        f = self._bound(f"{self._prefix()}{direction}{t.api}")
         if self.major == 2:
-            return partial(f, self.component, vr, len(vrs), values)
-        return partial(f, self.component, vr, len(vrs), values, len(values))
+            return partial(f, vr, n_vr, values)
+        return partial(f, vr, n_vr, values, n_values)
 
     def bind_step(self, h: float) -> tuple[Callable[..., int], tuple]:
         """``(do, args)``: ``do(t, *args)`` does one communication step of ``h`` from ``t`` and
