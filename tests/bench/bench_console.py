@@ -1,7 +1,7 @@
 """Console benchmark (run by hand, not collected by pytest):
 
     python tests/bench/bench_console.py [--seconds 10] [--cycles 3] [--system FILE] [--signals PATTERN ...]
-                                        [--layout FILE] [--no-web] [--flood N]
+                                        [--layout FILE] [--no-web] [--flood N] [--fifo]
 
 One runtime (`zerog run SYSTEM --realtime --console 127.0.0.1:0`, paced at 1 kHz, recording on) and,
 in this process, a console that goes through three phases of ``--seconds`` each, ``--cycles``
@@ -27,6 +27,10 @@ The system: ``--system``, else diagrams/systems/emulation.yaml when it loads, el
 diagrams/master.yaml and plant.yaml built as two FMUs (recording every signal), else the runtime
 benchmark's two 6-joint C FMUs (a controller stand-in ``ctl`` and the plant behind the I/O block).
 The Master is the first FMU of the system.
+
+``--fifo``: the loop as the lab runs it (``zerog run ... --fifo``: SCHED_FIFO, pinned to the last
+CPU, memory locked; needs the privilege), the console, the web console and the browser at normal
+priority beside it.
 """
 
 from __future__ import annotations
@@ -354,6 +358,9 @@ def main() -> int:
     )
     ap.add_argument("--no-web", action="store_true", help="leave out the web console's phase")
     ap.add_argument("--flood", type=int, default=300, help="connections of the flood phase (0: leave it out)")
+    ap.add_argument(
+        "--fifo", action="store_true", help="the loop at real-time priority, as in the lab (zerog run --fifo)"
+    )
     args = ap.parse_args()
     work = Path(tempfile.mkdtemp(prefix="zerog-bench-console-"))
     system = pick_system(args.system, work)
@@ -366,11 +373,12 @@ def main() -> int:
             print("(no Chromium here: apt-get install chromium chromium-driver; the web phase is left out)")
             web = False
     total = (3 + web + bool(args.flood)) * args.cycles * (args.seconds + 30) + 30
+    priority = ["--fifo"] if args.fifo else []
     try:
-        rt = Runtime(system, work / "out", total, "--console-layout", str(layout))
+        rt = Runtime(system, work / "out", total, "--console-layout", str(layout), *priority)
     except SystemExit as e:  # a layout that does not fit this system
         print(f"(the layout {layout} does not fit {system.name}: {str(e).splitlines()[-1]}; without it)")
-        rt = Runtime(system, work / "out2", total)
+        rt = Runtime(system, work / "out2", total, *priority)
     time.sleep(2.0)  # start-up transients (the recorder's process, first pages) out of the way
     with ConsoleClient(rt.endpoint, client="bench-setup") as con:
         names = con.signals()["signals"]
@@ -422,7 +430,8 @@ def main() -> int:
     print(
         f"\nsystem {system.name}: a console subscribed to {' '.join(signals)} ({cols} signals) at 100 Hz, "
         f"then also polling status at 10 Hz; {args.cycles} x {args.seconds:g} s per phase, interleaved; "
-        f"CPUs {os.cpu_count()}, load {os.getloadavg()[0]:.2f}"
+        f"CPUs {os.cpu_count()}, load {os.getloadavg()[0]:.2f}; "
+        f"the loop at {'SCHED_FIFO, pinned' if args.fifo else 'normal priority'}"
     )
     print(
         f"stream: {sum(s['rows'] for s in streams)} rows received, {sum(s['dropped'] for s in streams)} dropped, "
