@@ -31,6 +31,7 @@ Example::
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -42,6 +43,8 @@ from zerog_fmu.core.values import Rule, problem
 
 Number = float | int
 Bound = Number | None
+
+_log = logging.getLogger(__name__)
 
 ANY_SHAPE = "any"
 
@@ -292,9 +295,12 @@ def integrate(block: Block, ctx: Context, x: Signals, u: Signals, p: Signals) ->
     one CasADi function that the stages after the first call (``_stage_function``) instead of a copy
     of its operations per stage: the robot's twelve RK4 stages were 300 KB of straight-line C, more
     than a core's L2 cache beside the Python loop that calls it. The first stage stays inline, where
-    it shares its operations with the block's outputs (the same mechanics at the same state). Each
-    stage computes the same operations on the same operands either way: the results are the same,
-    bit for bit."""
+    it shares its operations with the block's outputs (the same mechanics at the same state). A
+    called stage computes the operations of the derivative as written; written out, CasADi's
+    simplification on the fly may rewrite some of them given the actual operands (x * (1/tau) ->
+    x / tau where a parameter is 1/tau), not exact in floating point: there the two differ in the
+    last bits (tests/blocks/test_integrate.py). The FMU and the reference simulation evaluate the
+    same model either way, and the shipped robot's steps are the same bit for bit."""
     widths = block.state_width
     n = max(1, int(ctx.substeps))
     dt = ctx.h / n
@@ -361,8 +367,9 @@ def _stage_function(block: Block, f, xv: ca.SX, ctx: Context, u: Signals, p: Sig
             [f(t_sym, x_sym, k_free, u_free, p_free)],
             {"cse": True},
         )
-    except Exception:  # e.g. free symbols that are not the step's, inputs' or parameters': the
-        return None  # stages written out (which raise again whatever is the block's own error)
+    except Exception as e:  # e.g. free symbols that are not the step's, inputs' or parameters'
+        _log.debug("%s: its stages written out (%s)", block.name, e)
+        return None  # the stages written out (which raise again whatever is the block's own error)
     if stage.n_instructions() < STAGE_CALL_MIN_OPERATIONS:
         return None
     env_actual = ca.vertcat(*actual) if actual else ca.SX(0, 1)

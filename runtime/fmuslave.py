@@ -288,6 +288,8 @@ class FmuSlave:
 
     def bind_typed(self, direction: str, t: FmiType, vrs: list[int], values) -> partial:
         """``fmiX<direction><t.api>`` on ``vrs`` and the ctypes array ``values`` of ``t.ctype``."""
+        if getattr(values, "_type_", None) is not t.ctype:  # the call converts nothing: check it here
+            raise TypeError(f"{self.name}: {direction}{t.api} needs a ctypes array of {t.ctype.__name__}")
         vr = (ctypes.c_uint * len(vrs))(*vrs)
         n_vr, n_values = ctypes.c_size_t(len(vrs)), ctypes.c_size_t(len(values))
         self._keep += [vr, values, n_vr, n_values]

@@ -3,6 +3,8 @@ that the stages after the first call, the same results bit for bit as every stag
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -101,3 +103,52 @@ def test_a_derivative_of_other_symbols_stays_inline():
     xn = integrate(block, ctx, Signals({"x": x}, "state"), Signals({"u": u}, "input"), p)["x"]
     f = ca.Function("step", [x, u, a, k, outside], [xn])
     assert calls(f) == 0 and f.n_instructions() > 1000
+
+
+def test_a_parameter_casadi_rewrites_written_out_differs_in_the_last_bits_only(monkeypatch):
+    """a = 1/tau: written out, CasADi's simplification on the fly turns v * (1/tau) into v / tau
+    in the later stages, which the called stage (seeing a symbol) does not; both are the
+    derivative as written to rounding (a below 0.2: the chain contracts, so that a rounding
+    difference stays one)."""
+    tau = ca.SX.sym("tau")
+
+    def step(threshold: int) -> ca.Function:
+        monkeypatch.setattr(core, "STAGE_CALL_MIN_OPERATIONS", threshold)
+        x, u, k = ca.SX.sym("x", WIDTH), ca.SX.sym("u", WIDTH), ca.SX.sym("k")
+        block = Chain()
+        p = Signals({"a": 1 / tau, "c": ca.SX(ca.DM(block.p["c"]))}, "parameter")
+        ctx = Context(0.01, k, 0.01 * k, "rk4", 3)
+        xn = integrate(block, ctx, Signals({"x": x}, "state"), Signals({"u": u}, "input"), p)["x"]
+        return ca.Function("step", [x, u, tau, k], [xn])
+
+    called, inline = step(400), step(10**9)
+    assert calls(called) == 11
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        args = (rng.normal(size=WIDTH), rng.normal(size=WIDTH), rng.uniform(5, 10), 7.0)
+        np.testing.assert_allclose(
+            np.asarray(called(*args)), np.asarray(inline(*args)), rtol=1e-13, atol=1e-15
+        )
+
+
+def test_the_shipped_robot_steps_bit_for_bit_as_written_out(monkeypatch):
+    """diagrams/plant.yaml (TitanPlant, RK4 over 3 sub-steps: 11 calls) over 300 steps of valve
+    commands and a push: every output the same bytes as with its stages written out."""
+    from zerog_fmu.compiler.assemble import compile_diagram
+    from zerog_fmu.compiler.simulate import simulate_model
+
+    plant = Path(__file__).resolve().parents[2] / "diagrams" / "plant.yaml"
+    inputs = {
+        "u": lambda t: np.outer(np.sin(7 * np.asarray(t)), [0.3, -0.2, 0.25, 0.4, -0.5, 0.6]).squeeze(),
+        "fe": lambda t: np.outer(np.asarray(t) > 0.1, [20.0, -10.0, 5.0, 1.0, -2.0, 0.5]).squeeze(),
+    }
+    runs = []
+    for threshold in (core.STAGE_CALL_MIN_OPERATIONS, 10**9):
+        monkeypatch.setattr(core, "STAGE_CALL_MIN_OPERATIONS", threshold)
+        model = compile_diagram(plant)
+        runs.append((calls(model.update), simulate_model(model, 0.3, inputs)))
+    (n_called, called), (n_inline, inline) = runs
+    assert n_called == 11 and n_inline == 0
+    assert called.outputs.keys() == inline.outputs.keys()
+    for name, values in called.outputs.items():
+        assert values.tobytes() == inline.outputs[name].tobytes(), name
