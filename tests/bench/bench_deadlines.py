@@ -15,8 +15,11 @@ Per phase, in the same run and at the same moments, two loops pace at 1 kHz on a
 Phases: ``quiet`` (whatever else the machine runs) and ``loaded`` (plus the standard background
 load the benchmark starts itself: one CPU-bound process and one process writing to disk with
 fsync), each at ``normal`` priority (no pinning) and ``fifo`` (SCHED_FIFO 80, memory locked, the
-runtime pinned to the last CPU and the C loop to the first, when permitted: the table says what
-the OS granted). A step is *late* when it starts more than one period after its deadline (the
+two loops pinned to different CPUs, when permitted: the table says what the OS granted). The CPUs
+swap between repetitions (the runtime on the last CPU and the C loop on the first in even ones,
+the other way round in odd ones): a virtual machine may deliver all its disk interrupts to one CPU
+(here: the block device's to CPU 1), and the disk load then interrupts whichever loop sits there.
+Each fifo phase prints the device interrupts each loop's CPU took (``/proc/interrupts``). A step is *late* when it starts more than one period after its deadline (the
 issue's definition); lateness percentiles are exact, from every step (the runtime's from its
 recording). The C loop runs first and longer; only its steps within the runtime's loop (by the
 wall clock) are compared. The load average is printed per phase: on a shared machine compare the
@@ -166,15 +169,16 @@ def prebuilt_system(system: Path, work: Path) -> Path:
     return path
 
 
-def with_pacing(system: Path, fifo: bool, work: Path, spin: str = "auto") -> Path:
+def with_pacing(system: Path, fifo: bool, work: Path, spin: str = "auto", cpu: int = -1) -> Path:
+    """The system with its pacing; with ``fifo`` the runtime pinned to ``cpu`` (-1: the last)."""
     import yaml
 
     data = yaml.safe_load(system.read_text())
     data["pacing"] = {"spin": spin}
     if fifo:
-        cpu = (os.cpu_count() or 1) - 1
+        cpu = cpu if cpu >= 0 else (os.cpu_count() or 1) - 1
         data["pacing"].update(cpu=cpu, priority=FIFO_PRIORITY, lock_memory=True)
-    path = work / f"{system.stem}-{'fifo' if fifo else 'normal'}-{spin.replace(' ', '')}.yaml"
+    path = work / f"{system.stem}-{'fifo' if fifo else 'normal'}-{spin.replace(' ', '')}-{cpu}.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     return path
 
@@ -202,19 +206,41 @@ class Load:
         (self.work / "disk-load.bin").unlink(missing_ok=True)
 
 
-def run_phase(pace: Path, python: str, system: Path, seconds: float, fifo: bool, out: Path) -> tuple:
-    """The C loop and the runtime at the same moments; (C loop, runtime, what the runtime said)."""
+def device_interrupts() -> list[int]:
+    """Device interrupts taken so far per CPU (/proc/interrupts' numbered lines); [] elsewhere."""
+    try:
+        lines = Path("/proc/interrupts").read_text().splitlines()
+    except OSError:
+        return []
+    n = len(lines[0].split()) if lines else 0
+    totals = [0] * n
+    for line in lines[1:]:
+        label, _, rest = line.partition(":")
+        if not label.strip().isdigit():
+            continue
+        for i, field in enumerate(rest.split()[:n]):
+            totals[i] += int(field) if field.isdigit() else 0
+    return totals
+
+
+def run_phase(
+    pace: Path, python: str, system: Path, seconds: float, fifo: bool, out: Path, c_cpu: int = 0
+) -> tuple:
+    """The C loop (pinned to ``c_cpu`` with ``fifo``) and the runtime at the same moments;
+    (C loop, runtime, what the runtime said, device interrupts per CPU during the phase)."""
     period_ns = 1_000_000
     c_seconds = seconds + 6.0  # starts first, ends after the runtime's loop
     c_args = [str(pace), str(period_ns), str(int(c_seconds * 1000)), "10", str(out / "pace.bin")]
     if fifo:
-        c_args += [str(FIFO_PRIORITY), "0"]  # the runtime takes the last CPU
+        c_args += [str(FIFO_PRIORITY), str(c_cpu)]
+    irq0 = device_interrupts()
     c = subprocess.Popen(c_args, stdout=subprocess.PIPE, text=True)
     offset_ns = json.loads(c.stdout.readline())["realtime_minus_monotonic_ns"]
     rt_cmd = [python, "-m", "zerog_fmu.cli", "run", str(system), "--realtime", "--duration", f"{seconds} s"]
     rt_cmd += ["-o", str(out / "run"), "-q"]
     done = subprocess.run(rt_cmd, capture_output=True, text=True, cwd=str(out))
     c.wait()
+    irqs = [b - a for a, b in zip(irq0, device_interrupts())]
     if done.returncode not in (0, 1):
         raise SystemExit(f"the runtime failed ({python}):\n{done.stderr}")
     from zerog_fmu.runtime.recorder import read_signals
@@ -231,6 +257,7 @@ def run_phase(pace: Path, python: str, system: Path, seconds: float, fifo: bool,
         Loop("bare C loop", raw[inside, 0] * 1e-3, period_ns / 1e3),
         Loop("runtime", np.asarray(rec["late_us"], float), period_ns / 1e3, "", np.asarray(rec["exec_us"])),
         said,
+        irqs,
     )
 
 
@@ -268,23 +295,28 @@ def main() -> int:
                 for mode in args.modes.split(","):
                     fifo = mode == "fifo"
                     variants = [(py, "auto") for py in pythons] + [(sys.executable, s) for s in args.spin]
+                    last = (os.cpu_count() or 1) - 1
+                    rt_cpu, c_cpu = (last, 0) if rep % 2 == 0 else (0, last)
                     for i, (py, spin) in enumerate(variants):
-                        path = with_pacing(system, fifo, work, spin)
+                        path = with_pacing(system, fifo, work, spin, rt_cpu)
                         out = work / f"r{rep}-{load}-{mode}-{i}"
                         out.mkdir()
                         if load == "loaded":
                             with Load(work):
                                 avg = os.getloadavg()
-                                c, rt, said = run_phase(pace, py, path, args.seconds, fifo, out)
+                                c, rt, said, irqs = run_phase(pace, py, path, args.seconds, fifo, out, c_cpu)
                         else:
                             avg = os.getloadavg()
-                            c, rt, said = run_phase(pace, py, path, args.seconds, fifo, out)
+                            c, rt, said, irqs = run_phase(pace, py, path, args.seconds, fifo, out, c_cpu)
                         label = "runtime" if py == sys.executable else f"runtime [{py}]"
                         label += "" if spin == "auto" else f" spin {spin}"
-                        rt.label, rt.note = (
-                            label,
-                            "; ".join(s for s in said if "priority" in s or "pinned" in s),
-                        )
+                        notes = [s for s in said if "priority" in s or "pinned" in s]
+                        if fifo and len(irqs) > max(rt_cpu, c_cpu):
+                            notes.append(
+                                f"device interrupts: the runtime's CPU {rt_cpu} {irqs[rt_cpu]}, "
+                                f"the C loop's CPU {c_cpu} {irqs[c_cpu]}"
+                            )
+                        rt.label, rt.note = label, "; ".join(notes)
                         rows.append((rep, load, mode, avg, c, rt))
                         report_one(rows[-1])
         if args.fifo_minutes > 0:
@@ -292,7 +324,7 @@ def main() -> int:
             out = work / "fifo-long"
             out.mkdir()
             avg = os.getloadavg()
-            c, rt, said = run_phase(pace, sys.executable, path, args.fifo_minutes * 60, True, out)
+            c, rt, said, _ = run_phase(pace, sys.executable, path, args.fifo_minutes * 60, True, out)
             rows.append(("long", "quiet", f"fifo {args.fifo_minutes:g} min", avg, c, rt))
             report_one(rows[-1])
         report(rows)
