@@ -44,7 +44,6 @@
 const char *const zg_category_names[ZG_NCATEGORIES] = {"logEvents", "logStatusWarning", "logStatusDiscard",
                                                        "logStatusError", "logAll"};
 
-
 struct zg_snapshot {
     unsigned int magic;
     const zg_model *model;
