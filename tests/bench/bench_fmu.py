@@ -4,7 +4,8 @@ Prints, per model (the test models, the six-joint controller stand-in of seed (1
 every shipped diagram that compiles): cold and cached build times, the C cost of one step
 measured in C (a small harness compiled here that dlopens the FMU's binary: set inputs, get
 outputs, doStep; the best of five blocks of steps, so that other processes on the machine do
-not count), and two peers measured in the same run: the same step evaluated by CasADi from
+not count; also doStep alone, and get, set, doStep, the runtime's order for an FMU without
+feed-through), and two peers measured in the same run: the same step evaluated by CasADi from
 Python, and the FMU stepped from Python through fmpy. Budgets: the six-joint master step under
 10 us (the real-time step is 1 ms); the plant's step under 8 us (issue 13).
 
@@ -59,7 +60,7 @@ int main(int argc, char **argv) {
     long steps = atol(argv[4]), k;
     int nu = atoi(argv[5]), ny = atoi(argv[6]), i;
     fmi2ValueReference vr_u[512], vr_y[512];
-    double u[512], y[512], t0, c0, t, full = 1e300, bare = 1e300, full_cpu = 1e300;
+    double u[512], y[512], t0, c0, t, full = 1e300, bare = 1e300, full_cpu = 1e300, late = 1e300;
     int block;
     fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
     fmi2Component c;
@@ -96,8 +97,20 @@ int main(int argc, char **argv) {
         t = (now() - t0) / (steps / 5);
         if (t < bare) bare = t;
     }
+    /* the runtime's order for an FMU without feed-through: get outputs, set inputs, doStep */
+    for (block = 0; block < 5; ++block) {
+        long end = k + steps / 5;
+        t0 = now();
+        for (; k < end; ++k) {
+            u[k % (nu ? nu : 1)] += nu ? 1e-9 : 0;
+            if (fmi2GetReal(c, vr_y, ny, y) || (nu && fmi2SetReal(c, vr_u, nu, u)) || fmi2DoStep(c, k * h, h, 1))
+                return 6;
+        }
+        t = (now() - t0) / (steps / 5);
+        if (t < late) late = t;
+    }
     fmi2FreeInstance(c);
-    printf("%.6e %.6e %.6e %.17g\n", full, bare, full_cpu, y[0]);
+    printf("%.6e %.6e %.6e %.6e %.17g\n", full, bare, full_cpu, late, y[0]);
     return 0;
 }
 """
@@ -114,7 +127,8 @@ def compile_harness(work: Path) -> Path:
     return exe
 
 
-def c_step_cost(exe: Path, fmu: Path, model, work: Path, steps: int) -> tuple[float, float, float]:
+def c_step_cost(exe: Path, fmu: Path, model, work: Path, steps: int) -> tuple[float, float, float, float]:
+    """(set, get, doStep; doStep alone; the first's CPU time; get, set, doStep) per step [s]."""
     from fmpy import read_model_description
 
     folder = unpack(fmu, work / f"{model.name}-unzipped")
@@ -127,8 +141,8 @@ def c_step_cost(exe: Path, fmu: Path, model, work: Path, steps: int) -> tuple[fl
     out = subprocess.run([*cmd, *map(str, vr_u + vr_y)], capture_output=True, text=True)
     if out.returncode:
         raise RuntimeError(f"harness failed ({out.returncode}): {out.stderr}")
-    full, bare, full_cpu, _ = out.stdout.split()
-    return float(full), float(bare), float(full_cpu)
+    full, bare, full_cpu, late, _ = out.stdout.split()
+    return float(full), float(bare), float(full_cpu), float(late)
 
 
 def casadi_step_cost(model, steps: int) -> float:
@@ -222,19 +236,19 @@ def main() -> int:
         exe = compile_harness(work)
         head = (
             f"{'model':<44} {'nx':>4} {'nu':>4} {'ny':>4} {'np':>4} {'cold s':>7} {'cached s':>8} "
-            f"{'C step us':>9} {'(CPU us)':>8} {'C doStep us':>11} {'casadi-py us':>12} {'fmpy us':>8} {'py/C':>6} {'fmpy/C':>7}"
+            f"{'C step us':>9} {'(CPU us)':>8} {'C doStep us':>11} {'get,set,step':>12} {'casadi-py us':>12} {'fmpy us':>8} {'py/C':>6} {'fmpy/C':>7}"
         )
         print(head)
         print("-" * len(head))
         master = plant = None
         for label, model in models.items():
             cold, cached, fmu = build_times(model, work)
-            full, bare, full_cpu = c_step_cost(exe, fmu, model, work, args.steps)
+            full, bare, full_cpu, late = c_step_cost(exe, fmu, model, work, args.steps)
             py = casadi_step_cost(model, args.py_steps)
             fm = fmpy_step_cost(fmu, model, args.py_steps)
             print(
                 f"{label:<44} {model.nx:>4} {model.nu:>4} {model.ny:>4} {model.np_:>4} {cold:>7.2f} {cached:>8.3f} "
-                f"{full * 1e6:>9.3f} {full_cpu * 1e6:>8.3f} {bare * 1e6:>11.3f} {py * 1e6:>12.1f} {fm * 1e6:>8.1f} {py / full:>6.0f} "
+                f"{full * 1e6:>9.3f} {full_cpu * 1e6:>8.3f} {bare * 1e6:>11.3f} {late * 1e6:>12.3f} {py * 1e6:>12.1f} {fm * 1e6:>8.1f} {py / full:>6.0f} "
                 f"{fm / full:>7.0f}"
             )
             if "six-joint" in label or "master" in label:
@@ -250,7 +264,8 @@ def main() -> int:
                 )
         print(
             "C step: set inputs + get outputs + doStep, timed in C (wall clock; CPU: the thread's CPU time); "
-            "C doStep: doStep alone;"
+            "C doStep: doStep alone; get,set,step: the runtime's order for an FMU whose outputs do not depend "
+            "on its inputs (the robot's), in which the next state cannot be computed with the outputs;"
         )
         print(
             "casadi-py: output() and update() from Python; fmpy: the FMU stepped through fmpy's ctypes calls."

@@ -11,8 +11,8 @@ the robot link, the connection to the runtime) and, in a fault, a banner with it
   edited in place and sent as one batch by the panel's Apply, which shows the step from which the
   runtime applied it, or its reasons for refusing;
 * **Scopes**: one plot per scope, new points sent 20 times a second as min/max envelopes of a
-  multiple of 10 steps with their mean (nothing hidden), time in simulated seconds on one axis for all; Pause freezes
-  them, and zooming a paused scope redraws them all from every step of the last 30 s;
+  multiple of 10 steps with their mean (nothing hidden), time in simulated seconds on one axis
+  for all; Pause freezes them, and zooming a paused scope redraws them all from every step of the last 30 s;
 * **Diagram**: the Master's picture (``zerog draw``), with the values of its signals on hover.
 
 ``ConsolePage.update`` runs every ``REFRESH_MS`` in the session; it reads the shared

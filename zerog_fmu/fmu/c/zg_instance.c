@@ -10,10 +10,10 @@
  * integrator are the same mechanics). While the importer reads the outputs and then steps with the
  * values it read (set, get, doStep), get computes both and doStep takes the next state computed
  * there. A next state thrown away unused (an input or parameter changed between get and doStep:
- * the runtime's order, get, set, doStep, and fmpy's, set, doStep, get) stops that: get then
- * computes the outputs alone and doStep the next state alone, until a doStep finds the outputs
- * read for its very values again. Either way every result is the one of output and update, bit
- * for bit.
+ * the runtime's order for an FMU without feed-through, get, set, doStep, and fmpy's, set,
+ * doStep, get) stops that: get then computes the outputs alone and doStep the next state alone,
+ * until a doStep finds the outputs read for its very values again. Either way every result is the
+ * one of output and update, bit for bit.
  *
  * A refused value (not finite, out of bounds) returns ZG_DISCARD and changes nothing; any other
  * refused call (wrong mode, unknown value reference, NULL pointer, wrong size, fixed parameter
