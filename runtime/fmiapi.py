@@ -173,6 +173,9 @@ ALLOCATE = FMI2_ALLOCATE(lambda n, size: _calloc(n, size))
 FREE = FMI2_FREE(lambda p: _free(p))
 
 
+PYTHONFMU_RELEASE = "finalizePythonInterpreter"
+
+
 class Library:
     """An FMU's shared library for one instance: loaded once, unloaded once."""
 
@@ -214,11 +217,26 @@ class Library:
         f.restype = PROTOTYPES[self.major][name][0]
         return f
 
+    def _release_exporter_state(self) -> None:
+        """Release what an exporter's binary keeps for the process while the process is still
+        whole. PythonFMU (0.7, FMI 2.0) keeps its interpreter state in a static shared_ptr and
+        resets it again in a library destructor (``finalizePythonInterpreter``); its binary can
+        never be unloaded (C++ unique symbols), so that destructor runs at process exit after the
+        static was already destroyed: a write into the freed control block, which glibc reports now
+        and then as ``free(): corrupted unsorted chunks``, killing the process after a complete
+        run. Calling it here, after the instance was freed, leaves it nothing to do at exit (an
+        instance left FATAL is never freed, so its library keeps the defect)."""
+        release = getattr(self.dll, PYTHONFMU_RELEASE, None)
+        if release is not None:
+            release.restype, release.argtypes = None, []
+            release()
+
     def unload(self) -> None:
         if self.dll is None:
             return
         from fmpy import freeLibrary
 
+        self._release_exporter_state()
         self._bound.clear()
         handle, self.dll = self.handle, None
         try:
