@@ -78,7 +78,8 @@ parameters:
   push_threshold: {value: [3, 3, 3, 0.2, 0.2, 0.2], min: 0, unit: "N, N m", tunable: true, description: "smallest push detected per component of fe_est (world, centre of mass): above the JR3 noise and the prototype's vibration after the 50 ms low-pass (at most 2.5 N and 0.12 N m measured at rest)"}
   push_confirm:   {value: 0, min: 0, unit: s, tunable: true, description: "a component counts as pushed once above its threshold this long (30 ms rejects the prototype's own jolts, when a joint reverses, but delays every push: measured worse, 11.6 % against 9.0 % linear emulation error over 60 s)"}
   push_release:   {value: 0.02, min: 0, unit: s, tunable: true, description: "the impulse of a push before its detection is handed over to the generator with this time constant (0: in one step, a velocity step that jolts the prototype)"}
-  push_hold:      {value: 2, min: 0, unit: s, tunable: true, description: "a push has ended when its filtered component, below the threshold, changes sign, or at the latest this long after it fell below"}
+  push_hold:      {value: 2, min: 0, unit: s, tunable: true, description: "a push has ended when its filtered component (push_tail_time), below the threshold, changes sign, or at the latest this long after it fell below"}
+  push_tail_time: {value: [0.05, 0.05, 0.05, 0.05, 0.05, 0.05], min: 1e-6, unit: s, tunable: true, description: "time constant of the low-pass whose change of sign ends a push's tail below the threshold (0.05: the detector's own)"}
   rezero_time:    {value: 5, min: 0.001, unit: s, tunable: true, description: "time constant of the re-zeroing of the sensed wrench"}
 
   # --- workspace guard (WorkspaceGuard) and pose feedback (PoseFeedback) ---
@@ -174,7 +175,7 @@ blocks:
   push_detector:
     type: PushDetector
     description: "is the prototype pushed? per component; re-zeroes the sensed wrench while it is not"
-    params: {threshold: push_threshold, confirm: push_confirm, tau_release: push_release, hold: push_hold, tau_bias: rezero_time, enable: mode_push_detection}
+    params: {threshold: push_threshold, tau_tail: push_tail_time, confirm: push_confirm, tau_release: push_release, hold: push_hold, tau_bias: rezero_time, enable: mode_push_detection}
   trajectory:
     type: TrajectoryGenerator
     description: "(1.3) on the pushed components, the free spacecraft (1.1) on the others; the prototype's measured attitude for the inertia matrices"

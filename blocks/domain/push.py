@@ -13,10 +13,17 @@ external push acts:
   ``tau_detect``) to s; a component is pushed once |s_i| has been above ``threshold_i`` for
   ``confirm`` seconds (0 by default: 30 ms rejects the prototype's own jolts, when a joint
   reverses, but the emulated push then starts later: measured worse), and stays so after
-  |s_i| fell below its threshold until s_i changes sign (the push's tail is over and the noise
-  has taken over), or at most ``hold`` seconds: the tail of a push, below the threshold, is still
-  integrated, and no more than that (the JR3's noise integrated while a component counts as
-  pushed becomes a lasting velocity error of the emulated spacecraft);
+  |s_i| fell below its threshold until r_i, low-passed with the longer time constant
+  ``tau_tail`` (to z_i), changes sign (the push's tail is over and the noise has taken over), or
+  at most ``hold`` seconds: the tail of a push, below the threshold, is still integrated, and no
+  more than that (the JR3's noise integrated while a component counts as pushed becomes a lasting
+  velocity error of the emulated spacecraft). The tail of a smooth push decays below the
+  prototype's vibration in fe_est (+-0.3 N m) long before it is over: judged on s (50 ms), the
+  smooth run's first moment about z ended 0.1 s after its threshold, and the rest of its impulse
+  (8 mN m s: 0.16 deg/s of the spacecraft's spin) was lost. A longer ``tau_tail`` keeps such
+  tails, but also integrates what follows a short pulse (the prototype catching up): 0.5 s
+  measured over 80 s, smooth: linear momentum error 298 -> 97 mN s; impulsive: 53 -> 165 mN s.
+  The default is the detector's own filter;
 - while a component is not pushed, b_i follows r_i slowly (time constant ``tau_bias``): the
   re-zeroing, on the prototype at rest or drifting freely (its inertial reaction averages to
   zero), and the generator takes the component as zero (1.1 with fe_i = 0); what the re-zeroing
@@ -79,6 +86,14 @@ class PushDetector(Block):
         "tau_detect": Param(
             0.05, unit="s", bounds=(1e-6, None), tunable=True, description="low-pass of the detector"
         ),
+        "tau_tail": Param(
+            np.full(6, 0.05),
+            unit="s",
+            bounds=(1e-6, None),
+            shape=(6,),
+            tunable=True,
+            description="low-pass whose change of sign ends a push's tail (tau_detect: the detector's own)",
+        ),
         "tau_release": Param(
             0.02,
             unit="s",
@@ -114,6 +129,7 @@ class PushDetector(Block):
     }
     states = {
         "s": State(6, description="low-passed r"),
+        "z": State(6, description="r low-passed with tau_tail"),
         "b": State(6, initial="bias0", description="bias estimate"),
         "quiet": State(6, description="seconds each component has been below its threshold"),
         "above": State(6, description="seconds each component has been above its threshold"),
@@ -129,11 +145,12 @@ class PushDetector(Block):
         ones, zeros = ca.DM.ones(6, 1), ca.DM.zeros(6, 1)
         r = u.fe_est - x.b
         s = x.s + (1 - ca.exp(-ctx.h / p.tau_detect)) * (r - x.s)
+        z = x.z + (1 - ca.exp(-ctx.h / as_casadi(p.tau_tail))) * (r - x.z)
         above = ca.fabs(s) > as_casadi(p.threshold)
         lasting = ca.if_else(above, x.above + ctx.h, zeros)  # how long it has been above
         confirmed = ca.logic_and(above, lasting >= p.confirm - 1e-9)
         was = x.pushed > 0.5
-        tail = ca.logic_and(ca.logic_and(was, x.quiet < p.hold), s * x.s > 0)
+        tail = ca.logic_and(ca.logic_and(was, x.quiet < p.hold), z * x.z > 0)
         pushed = ca.logic_or(ca.logic_or(confirmed, tail), ca.logic_not(on))
         flags = ca.if_else(pushed, ones, zeros)
         onset = ca.logic_and(pushed, ca.logic_not(was))
@@ -146,6 +163,7 @@ class PushDetector(Block):
         settled = ca.logic_and(on, ca.logic_not(pushed))
         nxt = {
             "s": s,
+            "z": z,
             # re-zeroing while quiet; at an onset, the part of the push it took for bias (over the
             # pending window: J / tau_bias) is given back
             "b": x.b

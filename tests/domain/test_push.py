@@ -149,3 +149,25 @@ def test_gated_generator_solves_the_mixed_equation():
     )
     expected = np.linalg.solve(Ms - S @ Mp, S @ w_in - (Cs - S @ Cp))
     assert np.allclose(acc, expected, rtol=1e-12, atol=1e-15)
+
+
+def test_a_smooth_push_keeps_its_long_tail_under_the_prototypes_vibration_with_a_slow_tail_filter():
+    """A smooth push's exponential tail (0.5 N m decaying with 0.35 s, as the smooth scenario's)
+    under the prototype's ringing (0.3 N m at 30 Hz, larger than the tail within 0.2 s): the
+    detector's own 50 ms filter lets the ringing change its sign early and the rest of the tail
+    is lost; a tail judged on r low-passed with 0.5 s (``tau_tail``) keeps the impulse."""
+    n = 8000
+    t = np.arange(n) * H
+    push = np.where(t < 1.0, 0.0, np.where(t < 1.5, 0.5, 0.5 * np.exp(-(t - 1.5) / 0.35)))
+    fe = np.zeros((n, 6))
+    fe[:, 5] = push + 0.3 * np.sin(2 * np.pi * 30 * t)
+    impulse = push.sum() * H
+    fast = simulate_block(PushDetector(), n, H, {"fe_est": fe})
+    slow = simulate_block(PushDetector(tau_tail=np.full(6, 0.5)), n, H, {"fe_est": fe})
+    assert fast["wrench"][:, 5].sum() * H < 0.98 * impulse
+    assert slow["wrench"][:, 5].sum() * H == pytest.approx(impulse, rel=5e-3)
+    # one push each, the slow tail the longer, within `hold` (2 s) of falling below the threshold
+    for out in (fast, slow):
+        on = np.flatnonzero(out["pushed"][:, 5])
+        assert np.all(np.diff(on) == 1)
+    assert np.flatnonzero(fast["pushed"][:, 5])[-1] < np.flatnonzero(slow["pushed"][:, 5])[-1] <= 4000
