@@ -251,7 +251,7 @@ blocks:
   # --- the six joint controllers (Fig. 4.5), one value per joint ---
   # Tuning rule (imperfections on): with m the joint's effective inertia at the home pose (links and
   # prototype: 47, 41.6, 23.6, 6.0, 3.4, 0.18 kg m^2), K1 = 80 m at speed (a velocity-loop bandwidth
-  # of 80 rad/s); at rest, where the Coulomb friction holds the joint, a third of that (the seed
+  # of 80 rad/s); at rest, where the Coulomb friction holds the joint, half of that, a quarter on the Azimuth (below) (the seed
   # raised K1 at low speed against friction; here the friction model Fc_ff breaks the joint away,
   # and a lower gain at rest keeps the rate sensor's noise out of the valves: the largest number of
   # valve sign changes in a second fell from 47 to 5, measured). The gravity and Coulomb adaptations
@@ -275,7 +275,11 @@ blocks:
   # error 16 %, 30 on the Yaw the smooth run's 15 %). The Yaw's torque loop runs at K2 = 200 1/s:
   # the light joint creeps through its friction after the pushes, and at 400 its valve reversed
   # 3.9 times a second over 300 s (impulsive; 1.0 at 200, the angular emulation error over the
-  # pushes 6.9 -> 7.6 %).
+  # pushes 6.9 -> 7.6 %). The Azimuth's K1 at rest is 20 m, not 40 m: over eight noise seeds
+  # (diagrams/campaigns/noise_seeds.yaml, 300 s) its valve reversed up to 2.8 times a second
+  # after the pushes in the impulsive run (0.72-2.81 over the seeds; seed 1, the shipped one,
+  # 0.83), its noise crossing the metric's +-0.02 band; at 20 m 0.23-0.30, and 0.22-0.45 in the
+  # smooth run, the other figures within the seeds' spread (60 s, 1000 kg: 2.6 -> 0.18).
   joints:
     type: subsystem
     diagram: subsystems/joint_controller.yaml
@@ -283,7 +287,7 @@ blocks:
     names: [azimuth, shoulder, elbow, pitch, yaw, wrist]
     params:
       K1_min:  [3760, 3328, 1888, 480, 272, 14.4]
-      K1_max:  [1880, 1664, 944, 240, 136, 7.2]
+      K1_max:  [940, 1664, 944, 240, 136, 7.2]
       w_K1:    [0.05, 0.05, 0.05, 0.05, 0.05, 0.05]
       b:       [200, 200, 200, 200, 200, 200]
       rest_rate: [0.002, 0.002, 0.002, 0.002, 0.002, 0.002]

@@ -22,7 +22,7 @@ external push acts:
   smooth run's first moment about z ended 0.1 s after its threshold, and the rest of its impulse
   (8 mN m s: 0.16 deg/s of the spacecraft's spin) was lost. A longer ``tau_tail`` keeps such
   tails, but also integrates what follows a short pulse (the prototype catching up): 0.5 s
-  measured over 80 s, smooth: linear momentum error 298 -> 97 mN s; impulsive: 53 -> 165 mN s.
+  measured over 80 s, smooth: linear momentum error 292 -> 96 mN s; impulsive: 53 -> 165 mN s.
   The default is the detector's own filter;
 - while a component is not pushed, b_i follows r_i slowly (time constant ``tau_bias``): the
   re-zeroing, on the prototype at rest or drifting freely (its inertial reaction averages to

@@ -42,6 +42,8 @@ figures:
   emulation: {metric: emulation_error}                          # kinetic-energy weighted
   attitude_end_deg: {metric: attitude_error_end_deg}
   position_end_m: {metric: position_error_end_m}
+  attitude_floor_deg: {metric: attitude_error_floor_deg}        # what the JR3's noise alone leaves (RMS)
+  position_floor_m: {metric: position_error_floor_m}
   velocity_tracking: {metric: velocity_tracking_error}          # measured rates, as the controllers use them
   velocity_tracking_sensors: {metric: velocity_tracking_error_measured}
   torque_tracking: {metric: torque_tracking_error}

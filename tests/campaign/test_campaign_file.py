@@ -231,3 +231,15 @@ def test_timeouts_goals_bases_and_optional_figures_are_checked_where_written(wri
         f"{f}:9:13: error: report.ended_by needs 'when:', e.g. 'guard_step >= 0'",
         f"{f}:8:25: error: no figure named 'y_fin'; did you mean 'y_final'?",
     ]
+
+
+def test_the_noise_seed_study_runs_each_scenario_at_the_shipped_settings_over_eight_seeds():
+    _, checked = shipped(HERE.parents[1] / "diagrams" / "campaigns" / "noise_seeds.yaml")
+    assert checked is not None and len(checked.runs) == 2 * 8
+    assert checked.campaign.run.duration == 300
+    seeds = {(r.scenario, r.parameters["plant.noise_seed"]) for r in checked.runs}
+    assert seeds == {(s, n) for s in ("impulsive", "smooth") for n in range(1, 9)}
+    for r in checked.runs:  # the nominal pushes, the 150 kg satellite
+        params = checked.target.params[r.scenario]
+        assert r.parameters["master.satellite_mass"] == 150
+        assert r.parameters["scenario.force"] == pytest.approx(params["scenario.force"].default)

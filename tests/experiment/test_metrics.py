@@ -303,3 +303,34 @@ def test_the_estimates_and_their_bounds_are_found_in_the_closed_loop():
     assert hi_t[2] == pytest.approx(azimuth["L0"] * azimuth["box"])
     values["master.joints.elbow.g_max"] = np.asarray(123.0)
     assert found.evaluate(values)["velocity_estimates"][0][11] == elbow["g0"] - 123.0
+
+
+def test_the_noise_drift_floor_in_a_closed_form_and_against_monte_carlo():
+    """A white wrench noise integrated while pushed: the RMS drift at the end in closed form for
+    one pushed window at a fixed attitude, and, with rotating axes, mixed components and the
+    force's lever, against 4000 drawn noise sequences integrated sample by sample."""
+    h, n, m, I = 1e-3, 500, 150.0, np.diag([4.5, 4.5, 2.7])
+    pushed = np.zeros((n, 6))
+    pushed[100:300, 1] = 1  # y force, 0.2 s
+    eye = np.tile(np.eye(3).reshape(1, 9), (n, 1))
+    cov = mt.wrench_noise_covariance([0.2] * 3 + [0.02] * 3, [0, 0, 0])
+    position, attitude = mt.noise_drift_floor(pushed, eye, cov, h, m, I)
+    lever = h * (n - 1 - np.arange(100, 300)) * h  # h (T - t_k)
+    assert position == pytest.approx(0.2 * np.sqrt(np.sum(lever**2)) / m, rel=1e-12) and attitude == 0
+    # rotating axes, three components in turn, the force's lever at the centre of mass
+    rng = np.random.default_rng(7)
+    R = Rotation.from_rotvec(np.outer(np.linspace(0, 1.2, n), [0.3, -0.5, 0.8])).as_matrix()
+    pushed = (rng.random((n, 6)) < 0.4).astype(float)
+    cov = mt.wrench_noise_covariance([0.2, 0.3, 0.1, 0.02, 0.03, 0.01], [0.01, -0.02, 0.25])
+    position, attitude = mt.noise_drift_floor(pushed, R.reshape(n, 9), cov, h, m, I)
+    draws = rng.multivariate_normal(np.zeros(6), cov, size=(4000, n))  # sensor axes
+    world = np.concatenate(
+        [np.einsum("kij,dkj->dki", R, draws[..., :3]), np.einsum("kij,dkj->dki", R, draws[..., 3:])], axis=2
+    )
+    impulse = world * pushed * h  # (draws, samples, 6)
+    lever = (n - 1 - np.arange(n)) * h
+    drift_p = np.einsum("k,dki->di", lever, impulse[..., :3]) / m
+    inverse = np.linalg.inv(R @ I @ R.transpose(0, 2, 1))
+    drift_a = np.einsum("k,kij,dkj->di", lever, inverse, impulse[..., 3:])
+    assert position == pytest.approx(np.sqrt(np.mean(np.sum(drift_p**2, axis=1))), rel=0.05)
+    assert attitude == pytest.approx(np.degrees(np.sqrt(np.mean(np.sum(drift_a**2, axis=1)))), rel=0.05)

@@ -155,6 +155,15 @@ def build_setup_fmus(setup: Setup, folder: str | Path | None = None, progress: b
     setup.fmus = build_fmus(setup.scenario, built, where.resolve(), progress)
 
 
+def jr3_noise(values: Mapping[str, np.ndarray]) -> np.ndarray:
+    """The simulated JR3's white noise (``plant.jr3_noise`` scaled by ``plant.imperfections``) as
+    a covariance at the prototype's centre of mass, sensor axes: for the drift floors."""
+    from zerog_fmu.lab.metrics import wrench_noise_covariance
+
+    sigma = np.asarray(values["plant.jr3_noise"], float) * float(values["plant.imperfections"])
+    return wrench_noise_covariance(sigma, values["plant.prototype_com"])
+
+
 def calibration(values: Mapping[str, np.ndarray], poses: int) -> tuple[dict[str, Any], dict[str, Any]]:
     """The payload calibration (seed 1.4, ``static_poses.calibrate``) on the simulated plant, whose
     true payload, JR3 offsets and noise are the plant's parameters, the residuals scaled by
@@ -312,7 +321,7 @@ def run_prepared(
         "fast": fast,
         "duration_s": float(captured["t"][-1]),
         "step_s": setup.step,
-        **compute_metrics(captured, craft, ideal, bounds),
+        **compute_metrics(captured, craft, ideal, bounds, jr3_noise(values)),
     }
     timing["metrics"] = _since(t0)
     if summary is not None:

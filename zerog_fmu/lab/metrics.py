@@ -25,6 +25,15 @@ All signals are arrays with one row per sample t_k = k h (k = 0..N) and one colu
 - ``reversals_per_second(u, duration, dead_band)``: per column, how often the signal changes sign
   across a dead band: s_k = +1 where u_k > dead_band, -1 where u_k < -dead_band, else the last
   such sign; a reversal is a change of s between +1 and -1 (valve chattering).
+- ``noise_drift_floor(pushed, attitude, covariance, step, mass, inertia_body)``: the RMS position
+  and attitude error at the end of a run that a white noise of the sensed wrench alone leaves in
+  an emulated spacecraft whose generator integrates component i of the wrench (world axes, at
+  the centre of mass) while ``pushed[:, i]``: a noise sample n_k at t_k is an impulse h n_k, a
+  velocity error M_k^-1 h n_k that drifts until the end T (torque-free, small angles, the inertia
+  of that sample), so the error at the end has the covariance
+  sum_k (h (T - t_k))^2 M_k^-1 S_k B_k Sigma B_k^T S_k M_k^-T, with S_k the pushed components,
+  B_k = diag(R_k, R_k) the sensor axes in world axes and Sigma the noise's covariance in sensor
+  axes; the figures are the square roots of its traces (linear [m], angular [deg]).
 - ``fraction_at_bounds(x, lower, upper, tolerance)``: per column, the fraction of samples within
   ``tolerance`` (a fraction of upper - lower) of either bound (an adaptive estimate held by its
   projection).
@@ -145,3 +154,39 @@ def fraction_at_bounds(x: Any, lower: Any, upper: Any, tolerance: float = 1e-6) 
     width = np.where(np.isfinite(hi - lo), hi - lo, 0.0)
     at = (a <= lo + tolerance * width) | (a >= hi - tolerance * width)
     return [float(v) for v in at.mean(axis=0)] if len(a) else [0.0] * a.shape[1]
+
+
+def wrench_noise_covariance(sigma: Any, lever: Any) -> np.ndarray:
+    """Covariance (6, 6) in sensor axes of a force/torque sensor's white noise (independent
+    deviations ``sigma`` = [force; moment] at the sensor) moved to a point ``lever`` from the
+    sensor (the centre of mass): the moment there is n_m - lever x n_f."""
+    sig = np.asarray(sigma, float).reshape(6)
+    c = np.asarray(lever, float).reshape(3)
+    C = np.array([[0.0, -c[2], c[1]], [c[2], 0.0, -c[0]], [-c[1], c[0], 0.0]])
+    T = np.block([[np.eye(3), np.zeros((3, 3))], [-C, np.eye(3)]])
+    return T @ np.diag(sig**2) @ T.T
+
+
+def noise_drift_floor(
+    pushed: Any, attitude: Any, covariance: Any, step: float, mass: float, inertia_body: Any
+) -> tuple[float, float]:
+    """(position [m], attitude [deg]): the RMS errors at the end that the sensed wrench's white
+    noise of ``covariance`` (sensor axes) leaves while integrated on the pushed components
+    (module docstring)."""
+    S = np.asarray(pushed, float) > 0.5
+    n = len(S)
+    k = np.flatnonzero(S.any(axis=1))  # only the samples at which something is integrated
+    if len(k) == 0:
+        return 0.0, 0.0
+    S = S[k]
+    R = np.asarray(attitude, float).reshape(-1, 3, 3)[k]
+    weight = step * (n - 1 - k) * step  # h (T - t_k)
+    B = np.zeros((len(k), 6, 6))
+    B[:, :3, :3] = R
+    B[:, 3:, 3:] = R
+    world = B @ np.asarray(covariance, float) @ B.transpose(0, 2, 1)
+    masked = world * (S[:, :, None] & S[:, None, :])
+    linear = np.einsum("k,kii->", weight**2, masked[:, :3, :3]) / mass**2
+    inverse = np.linalg.inv(R @ np.asarray(inertia_body, float) @ R.transpose(0, 2, 1))
+    angular = np.einsum("k,kij,kjl,kil->", weight**2, inverse, masked[:, 3:, 3:], inverse)
+    return float(np.sqrt(linear)), float(np.degrees(np.sqrt(angular)))

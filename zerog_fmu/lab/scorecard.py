@@ -42,6 +42,7 @@ SIGNALS: dict[str, tuple[int, str]] = {
     "v_true": (6, "true twist of the prototype's centre of mass [m/s, rad/s], world"),
     "p_true": (3, "true position of the prototype's centre of mass [m], world"),
     "attitude": (9, "true prototype attitude, row-major"),
+    "pushed": (6, "the Master's push detection per wrench component (1: integrated by the generator)"),
 }
 
 # The seed's reported figures (ch. 2 and 1.4) and the issue's goals (issue 9), as fractions.
@@ -81,6 +82,14 @@ DEFINITIONS: dict[str, str] = {
     "attitude_error_max_deg": "its largest value during the run [deg]",
     "position_error_end_m": "|p_true - p_ideal| of the centre of mass at the end of the run [m]",
     "position_error_max_m": "its largest value during the run [m]",
+    "position_error_floor_m": (
+        "the RMS position error at the end that the JR3's white noise alone (the plant's jr3_noise, moved to "
+        "the centre of mass with the force's lever) leaves, integrated by the generator on the components "
+        "the Master counts as pushed: sum over those samples of (h (T - t_k))^2 times the noise's variance in "
+        "world axes, over the spacecraft's mass (zerog_fmu.lab.metrics.noise_drift_floor); what no emulator "
+        "that integrates the sensed pushes can beat with this sensor and these pushes (null without JR3 noise)"
+    ),
+    "attitude_error_floor_deg": "the same for the attitude, through the spacecraft's inertia [deg]",
     "generator_error": "emulation_error of the trajectory generator's twist (1.3) instead of the prototype's",
     "twist_tracking_error": "emulation_error of the prototype's twist against the generator's",
     "velocity_tracking_error": f"qd against w_f, the measured rates as the controllers use them (filtered): {RATIO}",
@@ -161,8 +170,11 @@ def compute_metrics(
     craft: Spacecraft,
     ideal: Mapping[str, np.ndarray],
     bounds: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None,
+    wrench_noise: np.ndarray | None = None,
 ) -> dict[str, Any]:
-    """The figures of merit (``DEFINITIONS``) of one run."""
+    """The figures of merit (``DEFINITIONS``) of one run; ``wrench_noise``, the JR3 noise's
+    covariance at the centre of mass in sensor axes (``metrics.wrench_noise_covariance``), for the
+    drift floors (null without it)."""
     bounds = dict(bounds or {})
     n = check_signals(signals, bounds)
     # contiguous copies: sums then run in one order whichever backend recorded the signals
@@ -190,6 +202,12 @@ def compute_metrics(
         velocity_tracking_error_pointwise=mt.mean_pointwise_error(s["w_f"], s["qd"], 0.1),
         joint_limit_margin_deg=float(margin.min()),
     )
+    floor = (None, None)
+    if wrench_noise is not None and np.any(wrench_noise):
+        floor = mt.noise_drift_floor(
+            s["pushed"], s["attitude"], wrench_noise, step, craft.mass, craft.inertia
+        )
+    out.update(position_error_floor_m=floor[0], attitude_error_floor_deg=floor[1])
     estimates = {}
     for name, (lo, hi) in bounds.items():
         fractions = mt.fraction_at_bounds(s[name], lo, hi, AT_BOUND)
@@ -223,6 +241,8 @@ TABLE_ROWS = (
     ("emulation, kinetic", "emulation_error", "%"),
     ("attitude at the end", "attitude_error_end_deg", "deg"),
     ("position at the end", "position_error_end_m", "m"),
+    ("attitude, JR3 floor", "attitude_error_floor_deg", "deg"),
+    ("position, JR3 floor", "position_error_floor_m", "m"),
     ("velocity, measured", "velocity_tracking_error", "%"),
     ("velocity, true", "velocity_tracking_error_true", "%"),
     ("torque, total", "torque_tracking_error", "%"),
