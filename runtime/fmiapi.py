@@ -179,7 +179,7 @@ PYTHONFMU_RELEASE = "finalizePythonInterpreter"
 class Library:
     """An FMU's shared library for one instance: loaded once, unloaded once."""
 
-    def __init__(self, unzip_dir: str | Path, model_identifier: str, major: int):
+    def __init__(self, unzip_dir: str | Path, model_identifier: str, major: int, generation_tool: str = ""):
         import fmpy
 
         folder = fmpy.platform if major == 2 else fmpy.platform_tuple
@@ -189,6 +189,7 @@ class Library:
             raise OSError(f"the FMU has no binary {path.relative_to(unzip_dir)} for this platform")
         self._dll_dir = os.add_dll_directory(str(binaries)) if sys.platform == "win32" else None  # type: ignore[attr-defined]
         self.major = major
+        self.generation_tool = generation_tool or ""
         self.dll: Any = ctypes.CDLL(str(path))
         self.handle = self.dll._handle
         self._bound: dict[str, Any] = {}
@@ -225,7 +226,10 @@ class Library:
         static was already destroyed: a write into the freed control block, which glibc reports now
         and then as ``free(): corrupted unsorted chunks``, killing the process after a complete
         run. Calling it here, after the instance was freed, leaves it nothing to do at exit (an
-        instance left FATAL is never freed, so its library keeps the defect)."""
+        instance left FATAL is never freed, so its library keeps the defect). Only for binaries
+        whose model description names PythonFMU as its generation tool."""
+        if not self.generation_tool.startswith("PythonFMU"):
+            return
         release = getattr(self.dll, PYTHONFMU_RELEASE, None)
         if release is not None:
             release.restype, release.argtypes = None, []

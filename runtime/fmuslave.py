@@ -79,7 +79,8 @@ class FmuSlave:
         self._keep: list = []  # ctypes objects the bound calls point into
         self._dir = extract(str(info.path))
         try:
-            self.lib = Library(self._dir, info.model_identifier, self.major)
+            tool = getattr(info.model_description, "generationTool", None) or ""
+            self.lib = Library(self._dir, info.model_identifier, self.major, tool)
             self.component = self._instantiate()
         except BaseException:
             shutil.rmtree(self._dir, ignore_errors=True)

@@ -13,8 +13,8 @@ external push acts:
   ``tau_detect``) to s; a component is pushed once |s_i| has been above ``threshold_i`` for
   ``confirm`` seconds (0 by default: 30 ms rejects the prototype's own jolts, when a joint
   reverses, but the emulated push then starts later: measured worse), and stays so after
-  |s_i| fell below its threshold until r_i, low-passed with the longer time constant
-  ``tau_tail`` (to z_i), changes sign (the push's tail is over and the noise has taken over), or
+  |s_i| fell below its threshold until r_i, low-passed with a time constant of its own
+  ``tau_tail`` (to z_i; by default 0.05 s, as ``tau_detect``), changes sign (the push's tail is over and the noise has taken over), or
   at most ``hold`` seconds: the tail of a push, below the threshold, is still integrated, and no
   more than that (the JR3's noise integrated while a component counts as pushed becomes a lasting
   velocity error of the emulated spacecraft). The tail of a smooth push decays below the
@@ -92,7 +92,7 @@ class PushDetector(Block):
             bounds=(1e-6, None),
             shape=(6,),
             tunable=True,
-            description="low-pass whose change of sign ends a push's tail (tau_detect: the detector's own)",
+            description="low-pass whose change of sign ends a push's tail (0.05 s by default, as tau_detect)",
         ),
         "tau_release": Param(
             0.02,

@@ -305,32 +305,57 @@ def test_the_estimates_and_their_bounds_are_found_in_the_closed_loop():
     assert found.evaluate(values)["velocity_estimates"][0][11] == elbow["g0"] - 123.0
 
 
-def test_the_noise_drift_floor_in_a_closed_form_and_against_monte_carlo():
+def test_the_noise_drift_floor_in_a_closed_form_and_against_drawn_noise_on_the_ideal_spacecraft():
     """A white wrench noise integrated while pushed: the RMS drift at the end in closed form for
-    one pushed window at a fixed attitude, and, with rotating axes, mixed components and the
-    force's lever, against 4000 drawn noise sequences integrated sample by sample."""
-    h, n, m, I = 1e-3, 500, 150.0, np.diag([4.5, 4.5, 2.7])
+    one pushed window at a fixed attitude; then noise drawn at the sensor, moved to the centre of
+    mass as the Master does ([R f; R (n - c x f)], rigidbody.wrench_sensor_to_com), masked per
+    world component and integrated by the ideal spacecraft (ideal.py's own dynamics) on a
+    spinning body: the position's RMS over 400 draws for a spin about an oblique axis (the
+    attitude's sign convention matters there: R^T instead of R gives another floor), the
+    attitude's for a spin about the symmetry axis (torque-free drift, first-order exact)."""
+    h, n = 1e-3, 600
     pushed = np.zeros((n, 6))
     pushed[100:300, 1] = 1  # y force, 0.2 s
     eye = np.tile(np.eye(3).reshape(1, 9), (n, 1))
     cov = mt.wrench_noise_covariance([0.2] * 3 + [0.02] * 3, [0, 0, 0])
-    position, attitude = mt.noise_drift_floor(pushed, eye, cov, h, m, I)
-    lever = h * (n - 1 - np.arange(100, 300)) * h  # h (T - t_k)
-    assert position == pytest.approx(0.2 * np.sqrt(np.sum(lever**2)) / m, rel=1e-12) and attitude == 0
-    # rotating axes, three components in turn, the force's lever at the centre of mass
+    position, attitude = mt.noise_drift_floor(pushed, eye, cov, h, CRAFT.mass, CRAFT.inertia)
+    drift = h * (n - 1 - np.arange(100, 300)) * h  # h (T - t_k)
+    assert position == pytest.approx(0.2 * np.sqrt(np.sum(drift**2)) / CRAFT.mass, rel=1e-12)
+    assert attitude == 0
     rng = np.random.default_rng(7)
-    R = Rotation.from_rotvec(np.outer(np.linspace(0, 1.2, n), [0.3, -0.5, 0.8])).as_matrix()
     pushed = (rng.random((n, 6)) < 0.4).astype(float)
-    cov = mt.wrench_noise_covariance([0.2, 0.3, 0.1, 0.02, 0.03, 0.01], [0.01, -0.02, 0.25])
-    position, attitude = mt.noise_drift_floor(pushed, R.reshape(n, 9), cov, h, m, I)
-    draws = rng.multivariate_normal(np.zeros(6), cov, size=(4000, n))  # sensor axes
-    world = np.concatenate(
-        [np.einsum("kij,dkj->dki", R, draws[..., :3]), np.einsum("kij,dkj->dki", R, draws[..., 3:])], axis=2
-    )
-    impulse = world * pushed * h  # (draws, samples, 6)
-    lever = (n - 1 - np.arange(n)) * h
-    drift_p = np.einsum("k,dki->di", lever, impulse[..., :3]) / m
-    inverse = np.linalg.inv(R @ I @ R.transpose(0, 2, 1))
-    drift_a = np.einsum("k,kij,dkj->di", lever, inverse, impulse[..., 3:])
-    assert position == pytest.approx(np.sqrt(np.mean(np.sum(drift_p**2, axis=1))), rel=0.05)
-    assert attitude == pytest.approx(np.degrees(np.sqrt(np.mean(np.sum(drift_a**2, axis=1)))), rel=0.05)
+    pushed[0] = 0
+    sigma, c = np.array([0.2, 0.3, 0.1, 0.02, 0.03, 0.01]), np.array([0.01, -0.02, 0.25])
+    cov = mt.wrench_noise_covariance(sigma, c)
+
+    def drawn(spin, pushed, sigma, draws=400):
+        clean = ideal_motion(spin, CRAFT, h)
+        R = clean["R"].reshape(n, 3, 3)
+        p_err, a_err = [], []
+        for _ in range(draws):
+            ns = rng.standard_normal((n, 6)) * sigma
+            f = np.einsum("kij,kj->ki", R, ns[:, :3])
+            m = np.einsum("kij,kj->ki", R, ns[:, 3:] - np.cross(c, ns[:, :3]))
+            noisy = ideal_motion(spin + np.hstack([f, m]) * pushed, CRAFT, h)
+            p_err.append(np.linalg.norm(noisy["p"][-1] - clean["p"][-1]))
+            a_err.append(mt.rotation_angle(noisy["R"][-1:], clean["R"][-1:])[0])
+        rms = np.sqrt(np.mean(np.square(p_err))), np.degrees(np.sqrt(np.mean(np.square(a_err))))
+        return clean["R"], rms
+
+    oblique = np.zeros((n, 6))
+    oblique[0, 3:] = np.array([10.0, -4.0, 3.0]) / h  # a kick: about 2.5 rad/s about an oblique axis
+    x_only = np.zeros((n, 6))
+    x_only[50:550, 0] = 1  # the world x force only: which axes of the sensor it sees depends on R
+    lopsided = np.array([0.02, 0.4, 0.02, 0.02, 0.03, 0.01])  # mostly the sensor's y force
+    R, (p_rms, _) = drawn(oblique, x_only, lopsided)
+    lopsided_cov = mt.wrench_noise_covariance(lopsided, c)
+    position, _ = mt.noise_drift_floor(x_only, R, lopsided_cov, h, CRAFT.mass, CRAFT.inertia)
+    assert position == pytest.approx(p_rms, rel=0.08)
+    transposed = R.reshape(n, 3, 3).transpose(0, 2, 1).reshape(n, 9)
+    wrong, _ = mt.noise_drift_floor(x_only, transposed, lopsided_cov, h, CRAFT.mass, CRAFT.inertia)
+    assert abs(wrong / position - 1) > 0.3
+    about_z = np.zeros((n, 6))
+    about_z[0, 5] = CRAFT.inertia[2, 2] * 3.0 / h  # 3 rad/s about the symmetry axis: 1.8 rad in 0.6 s
+    R, (_, a_rms) = drawn(about_z, pushed, sigma)
+    _, attitude = mt.noise_drift_floor(pushed, R, cov, h, CRAFT.mass, CRAFT.inertia)
+    assert attitude == pytest.approx(a_rms, rel=0.08)

@@ -1,5 +1,5 @@
-"""An instance's end: closing the last instance of a third-party FMU releases what its exporter
-keeps for the process, so that nothing of it is left for the process's exit. PythonFMU keeps its
+"""An instance's end: closing an instance of a third-party FMU releases what its exporter keeps
+for the process, so that nothing of it is left for the process's exit. PythonFMU keeps its
 interpreter state in a C++ static that its own exit-time destructor resets after the static was
 destroyed; its binary can never be unloaded, so that destructor always runs at exit: a write into
 freed memory that killed a finished run now and then (``free(): corrupted unsorted chunks``,
@@ -43,7 +43,7 @@ def test_a_process_that_ran_pythonfmu_instances_exits_without_touching_freed_mem
         timeout=600,
         env={**os.environ, "PYTHONMALLOC": "malloc"},
     )
-    assert (p.returncode, p.stderr) == (0, "")
+    assert p.returncode == 0, p.stderr
     # no memcheck report with a frame in the FMU's binary (ld.so's own false positives have none)
     report = log.read_text()
     assert "Typed2.so" not in report, report

@@ -155,13 +155,14 @@ def build_setup_fmus(setup: Setup, folder: str | Path | None = None, progress: b
     setup.fmus = build_fmus(setup.scenario, built, where.resolve(), progress)
 
 
-def jr3_noise(values: Mapping[str, np.ndarray]) -> np.ndarray:
+def jr3_noise_covariance(values: Mapping[str, np.ndarray]) -> np.ndarray:
     """The simulated JR3's white noise (``plant.jr3_noise`` scaled by ``plant.imperfections``) as
-    a covariance at the prototype's centre of mass, sensor axes: for the drift floors."""
+    a covariance in sensor axes at the centre of mass where the Master moves the sensed wrench
+    (``master.prototype_com``, the calibrated one): for the drift floors."""
     from zerog_fmu.lab.metrics import wrench_noise_covariance
 
     sigma = np.asarray(values["plant.jr3_noise"], float) * float(values["plant.imperfections"])
-    return wrench_noise_covariance(sigma, values["plant.prototype_com"])
+    return wrench_noise_covariance(sigma, values["master.prototype_com"])
 
 
 def calibration(values: Mapping[str, np.ndarray], poses: int) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -321,7 +322,7 @@ def run_prepared(
         "fast": fast,
         "duration_s": float(captured["t"][-1]),
         "step_s": setup.step,
-        **compute_metrics(captured, craft, ideal, bounds, jr3_noise(values)),
+        **compute_metrics(captured, craft, ideal, bounds, jr3_noise_covariance(values)),
     }
     timing["metrics"] = _since(t0)
     if summary is not None:

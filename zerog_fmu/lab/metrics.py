@@ -171,8 +171,11 @@ def noise_drift_floor(
     pushed: Any, attitude: Any, covariance: Any, step: float, mass: float, inertia_body: Any
 ) -> tuple[float, float]:
     """(position [m], attitude [deg]): the RMS errors at the end that the sensed wrench's white
-    noise of ``covariance`` (sensor axes) leaves while integrated on the pushed components
-    (module docstring)."""
+    noise of ``covariance`` (6 x 6, sensor axes, at the centre of mass) leaves while integrated on
+    the pushed components (module docstring); ``attitude``: R_k row-major (N, 9), the sensor's
+    (the body's) axes in world axes. Only the force and moment blocks of the covariance enter:
+    each component drifts on its own (to within a step: the impulse of sample k counts from
+    t_k)."""
     S = np.asarray(pushed, float) > 0.5
     n = len(S)
     k = np.flatnonzero(S.any(axis=1))  # only the samples at which something is integrated
@@ -180,13 +183,12 @@ def noise_drift_floor(
         return 0.0, 0.0
     S = S[k]
     R = np.asarray(attitude, float).reshape(-1, 3, 3)[k]
-    weight = step * (n - 1 - k) * step  # h (T - t_k)
-    B = np.zeros((len(k), 6, 6))
-    B[:, :3, :3] = R
-    B[:, 3:, 3:] = R
-    world = B @ np.asarray(covariance, float) @ B.transpose(0, 2, 1)
-    masked = world * (S[:, :, None] & S[:, None, :])
-    linear = np.einsum("k,kii->", weight**2, masked[:, :3, :3]) / mass**2
-    inverse = np.linalg.inv(R @ np.asarray(inertia_body, float) @ R.transpose(0, 2, 1))
-    angular = np.einsum("k,kij,kjl,kil->", weight**2, inverse, masked[:, 3:, 3:], inverse)
+    Rt = R.transpose(0, 2, 1)
+    cov = np.asarray(covariance, float)
+    weight = (step * (n - 1 - k) * step) ** 2  # (h (T - t_k))^2
+    force = (R @ cov[:3, :3] @ Rt) * (S[:, :3, None] & S[:, None, :3])
+    moment = (R @ cov[3:, 3:] @ Rt) * (S[:, 3:, None] & S[:, None, 3:])
+    linear = np.einsum("k,kii->", weight, force) / mass**2
+    inverse = R @ np.linalg.inv(np.asarray(inertia_body, float)) @ Rt  # world axes
+    angular = np.einsum("k,kij,kjl,kil->", weight, inverse, moment, inverse)
     return float(np.sqrt(linear)), float(np.degrees(np.sqrt(angular)))

@@ -43,6 +43,7 @@ SIGNALS: dict[str, tuple[int, str]] = {
     "p_true": (3, "true position of the prototype's centre of mass [m], world"),
     "attitude": (9, "true prototype attitude, row-major"),
     "pushed": (6, "the Master's push detection per wrench component (1: integrated by the generator)"),
+    "guard_mode": (1, "the workspace guard: 0 emulating, 1 stopping, 2 holding"),
 }
 
 # The seed's reported figures (ch. 2 and 1.4) and the issue's goals (issue 9), as fractions.
@@ -84,10 +85,13 @@ DEFINITIONS: dict[str, str] = {
     "position_error_max_m": "its largest value during the run [m]",
     "position_error_floor_m": (
         "the RMS position error at the end that the JR3's white noise alone (the plant's jr3_noise, moved to "
-        "the centre of mass with the force's lever) leaves, integrated by the generator on the components "
-        "the Master counts as pushed: sum over those samples of (h (T - t_k))^2 times the noise's variance in "
-        "world axes, over the spacecraft's mass (zerog_fmu.lab.metrics.noise_drift_floor); what no emulator "
-        "that integrates the sensed pushes can beat with this sensor and these pushes (null without JR3 noise)"
+        "the Master's centre of mass with the force's lever) leaves, integrated by the generator on the "
+        "components the Master counts as pushed: the square root of the sum over those samples of "
+        "(h (T - t_k))^2 times the noise's variance in world axes, divided by the spacecraft's mass "
+        "(zerog_fmu.lab.metrics.noise_drift_floor; the generator integrating with the spacecraft's mass, as "
+        "with mode_measured_reaction 1); what no emulator that integrates the sensed pushes can beat with this "
+        "sensor and these pushes. Null without JR3 noise, and when the workspace guard stopped the emulation "
+        "(the held prototype no longer drifts)"
     ),
     "attitude_error_floor_deg": "the same for the attitude, through the spacecraft's inertia [deg]",
     "generator_error": "emulation_error of the trajectory generator's twist (1.3) instead of the prototype's",
@@ -202,8 +206,8 @@ def compute_metrics(
         velocity_tracking_error_pointwise=mt.mean_pointwise_error(s["w_f"], s["qd"], 0.1),
         joint_limit_margin_deg=float(margin.min()),
     )
-    floor = (None, None)
-    if wrench_noise is not None and np.any(wrench_noise):
+    floor: tuple[float | None, float | None] = (None, None)
+    if wrench_noise is not None and np.any(wrench_noise) and not np.any(s["guard_mode"] > 0.5):
         floor = mt.noise_drift_floor(
             s["pushed"], s["attitude"], wrench_noise, step, craft.mass, craft.inertia
         )
