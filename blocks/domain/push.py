@@ -14,9 +14,9 @@ external push acts:
   ``confirm`` seconds (0 by default: 30 ms rejects the prototype's own jolts, when a joint
   reverses, but the emulated push then starts later: measured worse), and stays so after
   |s_i| fell below its threshold until r_i, low-passed with a time constant of its own
-  ``tau_tail`` (to z_i; by default 0.05 s, as ``tau_detect``), changes sign (the push's tail is over and the noise has taken over), or
-  at most ``hold`` seconds: the tail of a push, below the threshold, is still integrated, and no
-  more than that (the JR3's noise integrated while a component counts as pushed becomes a lasting
+  ``tau_tail`` (to z_i; by default 0.05 s, as ``tau_detect``), changes sign (the push's tail is
+  over and the noise has taken over), or at most ``hold`` seconds: the tail of a push, below the
+  threshold, is still integrated, and no more than that (the JR3's noise integrated while a component counts as pushed becomes a lasting
   velocity error of the emulated spacecraft). The tail of a smooth push decays below the
   prototype's vibration in fe_est (+-0.3 N m) long before it is over: judged on s (50 ms), the
   smooth run's first moment about z ended 0.1 s after its threshold, and the rest of its impulse
