@@ -16,14 +16,14 @@ external push acts:
   |s_i| fell below its threshold until r_i, low-passed with a time constant of its own
   ``tau_tail`` (to z_i; by default 0.05 s, as ``tau_detect``), changes sign (the push's tail is
   over and the noise has taken over), or at most ``hold`` seconds: the tail of a push, below the
-  threshold, is still integrated, and no more than that (the JR3's noise integrated while a component counts as pushed becomes a lasting
-  velocity error of the emulated spacecraft). The tail of a smooth push decays below the
-  prototype's vibration in fe_est (+-0.3 N m) long before it is over: judged on s (50 ms), the
-  smooth run's first moment about z ended 0.1 s after its threshold, and the rest of its impulse
-  (8 mN m s: 0.16 deg/s of the spacecraft's spin) was lost. A longer ``tau_tail`` keeps such
-  tails, but also integrates what follows a short pulse (the prototype catching up): 0.5 s
-  measured over 80 s, smooth: linear momentum error 292 -> 96 mN s; impulsive: 53 -> 165 mN s.
-  The default is the detector's own filter;
+  threshold, is still integrated, and no more than that (the JR3's noise integrated while a
+  component counts as pushed becomes a lasting velocity error of the emulated spacecraft). The
+  tail of a smooth push decays below the prototype's vibration in fe_est (+-0.3 N m) long before
+  it is over: judged on s (50 ms), the smooth run's first moment about z ended 0.1 s after its
+  threshold, and the rest of its impulse (8 mN m s: 0.16 deg/s of the spacecraft's spin) was
+  lost. A longer ``tau_tail`` keeps such tails, but also integrates what follows a short pulse
+  (the prototype catching up): 0.5 s measured over 80 s, smooth: linear momentum error 292 -> 96
+  mN s; impulsive: 53 -> 165 mN s. The default is the detector's own filter's time constant;
 - while a component is not pushed, b_i follows r_i slowly (time constant ``tau_bias``): the
   re-zeroing, on the prototype at rest or drifting freely (its inertial reaction averages to
   zero), and the generator takes the component as zero (1.1 with fe_i = 0); what the re-zeroing
