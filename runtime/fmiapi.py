@@ -5,7 +5,8 @@ discard, error, fatal: the runtime acts on each as the standard says) and the li
 and unloaded exactly once per instance. fmpy supplies what is not the runtime's business: the
 archive's extraction, the model description, the platform names and ``freeLibrary``.
 
-``Library(unzip_dir, model_identifier, major)`` loads ``binaries/<platform>/<id>.<ext>``;
+``Library(unzip_dir, model_identifier, major, generation_tool)`` loads
+``binaries/<platform>/<id>.<ext>``;
 ``lib.fn(name)`` is the function with its prototype declared here (None when the binary does not
 export it), ``lib.unload()`` unloads it (once).
 """

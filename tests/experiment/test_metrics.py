@@ -359,3 +359,41 @@ def test_the_noise_drift_floor_in_a_closed_form_and_against_drawn_noise_on_the_i
     R, (_, a_rms) = drawn(about_z, pushed, sigma)
     _, attitude = mt.noise_drift_floor(pushed, R, cov, h, CRAFT.mass, CRAFT.inertia)
     assert attitude == pytest.approx(a_rms, rel=0.08)
+    # at rest at an oblique attitude, one world moment component, uneven moment noise: the
+    # attitude's convention and the inertia in world axes matter here
+    R0 = Rotation.from_rotvec([0.9, -0.6, 0.4]).as_matrix()
+    z_moment = np.zeros((n, 6))
+    z_moment[50:550, 5] = 1
+    uneven = np.array([0.2, 0.2, 0.2, 0.04, 0.005, 0.01])
+    clean = ideal_motion(np.zeros((n, 6)), CRAFT, h, R0)
+    R = clean["R"].reshape(n, 3, 3)
+    errors = []
+    for _ in range(300):
+        ns = rng.standard_normal((n, 6)) * uneven
+        m = np.einsum("kij,kj->ki", R, ns[:, 3:] - np.cross(c, ns[:, :3]))
+        noisy = ideal_motion(np.hstack([np.zeros((n, 3)), m]) * z_moment, CRAFT, h, R0)
+        errors.append(mt.rotation_angle(noisy["R"][-1:], clean["R"][-1:])[0])
+    drawn_rms = np.degrees(np.sqrt(np.mean(np.square(errors))))
+    uneven_cov = mt.wrench_noise_covariance(uneven, c)
+    _, attitude = mt.noise_drift_floor(z_moment, clean["R"], uneven_cov, h, CRAFT.mass, CRAFT.inertia)
+    assert attitude == pytest.approx(drawn_rms, rel=0.08)
+    transposed = R.transpose(0, 2, 1).reshape(n, 9)
+    _, wrong = mt.noise_drift_floor(z_moment, transposed, uneven_cov, h, CRAFT.mass, CRAFT.inertia)
+    assert abs(wrong / attitude - 1) > 0.1
+
+
+def test_the_run_reports_the_drift_floor_unless_the_workspace_guard_stopped_it():
+    signals = synthetic_run()
+    signals["pushed"] = (signals["pushed"] > 0).astype(float)
+    signals["guard_mode"] = np.zeros((len(signals["t"]), 1))
+    cov = mt.wrench_noise_covariance([0.2] * 3 + [0.02] * 3, [0, 0, 0.25])
+    ideal = ideal_motion(signals["fe"], CRAFT, 1e-3, signals["attitude"][0], signals["p_true"][0])
+    m = compute_metrics(signals, CRAFT, ideal, None, cov)
+    expected = mt.noise_drift_floor(
+        signals["pushed"], signals["attitude"], cov, 1e-3, CRAFT.mass, CRAFT.inertia
+    )
+    assert (m["position_error_floor_m"], m["attitude_error_floor_deg"]) == expected and expected[0] > 0
+    signals["guard_mode"][300] = 2  # the guard held the prototype for a step: no drift to the end
+    m = compute_metrics(signals, CRAFT, ideal, None, cov)
+    assert m["position_error_floor_m"] is None and m["attitude_error_floor_deg"] is None
+    assert compute_metrics(signals, CRAFT, ideal)["position_error_floor_m"] is None  # no noise given

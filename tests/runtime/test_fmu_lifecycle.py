@@ -43,7 +43,7 @@ def test_a_process_that_ran_pythonfmu_instances_exits_without_touching_freed_mem
         timeout=600,
         env={**os.environ, "PYTHONMALLOC": "malloc"},
     )
-    assert p.returncode == 0, p.stderr
+    assert (p.returncode, p.stderr) == (0, "")
     # no memcheck report with a frame in the FMU's binary (ld.so's own false positives have none)
     report = log.read_text()
     assert "Typed2.so" not in report, report

@@ -178,7 +178,7 @@ def compute_metrics(
 ) -> dict[str, Any]:
     """The figures of merit (``DEFINITIONS``) of one run; ``wrench_noise``, the JR3 noise's
     covariance at the centre of mass in sensor axes (``metrics.wrench_noise_covariance``), for the
-    drift floors (null without it)."""
+    drift floors (null without it, or when the workspace guard stopped the run)."""
     bounds = dict(bounds or {})
     n = check_signals(signals, bounds)
     # contiguous copies: sums then run in one order whichever backend recorded the signals
